@@ -242,6 +242,9 @@ PLAIN_SECTIONS: dict[str, dict[str, Field]] = {
         ),
         "max_iterations": Field("int", 25, low=1, high=1000, doc="Newton iterations per step"),
         "modified_newton": Field("bool", True, doc="reuse the factorization across steps"),
+        "increment_tolerance": _nonneg(
+            1e-8, "m", "Newton increment test on the estimated position error (0 = off)"
+        ),
     },
     "output": {
         "interval": _pos(1e-3, "s", "output sampling interval (>= solver.dt)"),

@@ -17,6 +17,18 @@
 //! `ρ∞ = 1` gives `α_m = α_f = ½`, `γ = ½`, `β = ¼`: the trapezoidal rule (average
 //! acceleration), which conserves the energy of linear undamped systems.
 //!
+//! # Convergence test
+//! A step is accepted when the residual, scaled by the system's force scale, is below
+//! [`DynamicSettings::tolerance`], or, with modified Newton, when the iterate is estimated to
+//! lie within [`DynamicSettings::increment_tolerance`] of the solution: with `θ` the
+//! contraction of successive increments, `θ = ‖Δq_k‖/‖Δq_{k−1}‖`, the remaining error is
+//! about `η‖Δq_k‖`, `η = θ/(1 − θ)` (the simplified-Newton test of Hairer & Wanner, *Solving
+//! Ordinary Differential Equations II*, §IV.8). Before the second iteration of a step `θ` is
+//! not known; the estimate of the previous step is used, raised to the power 0.8 so that it
+//! drifts towards 1 until it is measured again. The test saves the residual evaluation after
+//! the last correction: with the constant-acceleration predictor, most steps of the paper's
+//! case take one residual evaluation and one back-substitution.
+//!
 //! The iteration matrix has a fixed sparsity pattern; its symbolic LU factorization is
 //! computed once in [`GeneralizedAlpha::new`]. With `modified_newton` the numeric factorization
 //! is also kept across iterations and steps, and renewed only when the residual stops
@@ -42,6 +54,11 @@ pub struct DynamicSettings {
     pub modified_newton: bool,
     /// With modified Newton: refactorize when ‖r_{k+1}‖ > ratio·‖r_k‖.
     pub refactor_ratio: f64,
+    /// Increment test, m (0 = off): the step is also accepted, without evaluating the
+    /// residual again, when the estimated distance of the iterate from the solution,
+    /// `θ/(1 − θ)·‖Δq‖∞` with `θ` the observed contraction of the increments, is at most this
+    /// (see [`GeneralizedAlpha`]).
+    pub increment_tolerance: f64,
 }
 
 impl Default for DynamicSettings {
@@ -53,6 +70,7 @@ impl Default for DynamicSettings {
             max_iterations: 25,
             modified_newton: true,
             refactor_ratio: 0.25,
+            increment_tolerance: 1e-8,
         }
     }
 }
@@ -88,6 +106,13 @@ impl DynamicSettings {
                 "an integer in [1, 1000]",
             ));
         }
+        if !(self.increment_tolerance.is_finite() && self.increment_tolerance >= 0.0) {
+            return Err(AncfError::invalid(
+                "solver.increment_tolerance",
+                self.increment_tolerance,
+                "a finite length >= 0 m (0 turns the increment test off)",
+            ));
+        }
         if !(self.refactor_ratio > 0.0 && self.refactor_ratio < 1.0) {
             return Err(AncfError::invalid(
                 "solver.refactor_ratio",
@@ -99,6 +124,67 @@ impl DynamicSettings {
     }
 }
 
+/// The constant mass matrix, compressed to its nonzero entries by rows.
+///
+/// The iteration matrix's pattern also holds every coupling that the stiffness may need (the
+/// pantograph rows reach along the whole contact wire), most of which are zero in `M`; the
+/// product `M·a` of every Newton iteration runs over the nonzeros only.
+struct MassOperator {
+    row_ptr: Vec<usize>,
+    col: Vec<usize>,
+    val: Vec<f64>,
+}
+
+impl MassOperator {
+    fn new(pattern: &crate::sparse::SparsityPattern, values: &[f64]) -> Self {
+        let n = pattern.n();
+        // (row, column, value) of the nonzeros, column by column.
+        let entries = || {
+            (0..n).flat_map(move |j| {
+                let range = pattern.col_ptr()[j]..pattern.col_ptr()[j + 1];
+                pattern.row_idx()[range.clone()]
+                    .iter()
+                    .zip(&values[range])
+                    .filter(|(_, &m)| m != 0.0)
+                    .map(move |(&i, &m)| (i, j, m))
+            })
+        };
+        let mut count = vec![0usize; n + 1];
+        for (i, _, _) in entries() {
+            count[i + 1] += 1;
+        }
+        for i in 0..n {
+            count[i + 1] += count[i];
+        }
+        let nnz = count[n];
+        let mut next = count.clone();
+        let mut col = vec![0; nnz];
+        let mut val = vec![0.0; nnz];
+        for (i, j, m) in entries() {
+            col[next[i]] = j;
+            val[next[i]] = m;
+            next[i] += 1;
+        }
+        Self {
+            row_ptr: count,
+            col,
+            val,
+        }
+    }
+
+    /// `y += M x`.
+    fn add_product(&self, x: &[f64], y: &mut [f64]) {
+        for (i, yi) in y.iter_mut().enumerate() {
+            let range = self.row_ptr[i]..self.row_ptr[i + 1];
+            let mut s = 0.0;
+            for (&j, &m) in self.col[range.clone()].iter().zip(&self.val[range]) {
+                s += m * x[j];
+            }
+            *yi += s;
+        }
+    }
+}
+
 /// The integrator's state and work arrays.
 pub struct GeneralizedAlpha {
     settings: DynamicSettings,
@@ -107,6 +193,7 @@ pub struct GeneralizedAlpha {
     beta: f64,
     gamma: f64,
     lu: SparseLu,
+    mass: MassOperator,
     filter: FixedDofFilter,
     values: Vec<f64>,
     t: f64,
@@ -117,7 +204,6 @@ pub struct GeneralizedAlpha {
     abar: Vec<f64>,
     a_prev: Vec<f64>,
     r: Vec<f64>,
-    work: Vec<f64>,
     saved_q: Vec<f64>,
     saved_v: Vec<f64>,
     saved_a: Vec<f64>,
@@ -127,6 +213,8 @@ pub struct GeneralizedAlpha {
     scale: f64,
     stats: SolverStats,
     last_iterations: usize,
+    /// Estimate of `θ/(1 − θ)` from the last measured contraction `θ` of the increments.
+    eta: f64,
 }
 
 impl GeneralizedAlpha {
@@ -146,6 +234,7 @@ impl GeneralizedAlpha {
             ));
         }
         let lu = SparseLu::new(pattern)?;
+        let mass = MassOperator::new(pattern, system.mass_values());
         let filter = FixedDofFilter::new(pattern, system.fixed_dofs())?;
         let stats = SolverStats {
             symbolic_analyses: 1,
@@ -158,6 +247,7 @@ impl GeneralizedAlpha {
             beta,
             gamma,
             lu,
+            mass,
             filter,
             values: vec![0.0; pattern.nnz()],
             t: 0.0,
@@ -168,7 +258,6 @@ impl GeneralizedAlpha {
             abar: vec![0.0; n],
             a_prev: vec![0.0; n],
             r: vec![0.0; n],
-            work: vec![0.0; n],
             saved_q: vec![0.0; n],
             saved_v: vec![0.0; n],
             saved_a: vec![0.0; n],
@@ -178,6 +267,7 @@ impl GeneralizedAlpha {
             scale: system.force_scale().max(f64::MIN_POSITIVE),
             stats,
             last_iterations: 0,
+            eta: 1.0,
         })
     }
 
@@ -268,14 +358,19 @@ impl GeneralizedAlpha {
         let mut fresh = false;
         let mut iterations = 0;
         let mut res;
+        // Without a measured contraction in this step, start from the last one, moved
+        // towards 1 so that a stale estimate cannot stay optimistic for long.
+        let mut eta = self.eta.max(f64::EPSILON).powf(0.8);
+        let mut prev_dq = f64::INFINITY;
+        let inc_tol = if modified {
+            self.settings.increment_tolerance
+        } else {
+            0.0
+        };
         loop {
             system.force(t1, &self.q, &self.v, &mut self.r)?;
             self.stats.residual_evaluations += 1;
-            let mass = system.mass_values();
-            crate::sparse::spmv(system.pattern(), mass, &self.a, &mut self.work);
-            for (r, w) in self.r.iter_mut().zip(&self.work) {
-                *r += *w;
-            }
+            self.mass.add_product(&self.a, &mut self.r);
             self.filter.apply_vector(&mut self.r);
             res = norm_inf(&self.r) / self.scale;
             if !res.is_finite() {
@@ -298,7 +393,6 @@ impl GeneralizedAlpha {
             }
             let slow = res > self.settings.refactor_ratio * prev;
             if !modified || !self.factor_valid || (slow && !fresh) {
-                self.values.iter_mut().for_each(|x| *x = 0.0);
                 let mass = system.mass_values();
                 for (v, m) in self.values.iter_mut().zip(mass) {
                     *v = beta_p * m;
@@ -314,14 +408,31 @@ impl GeneralizedAlpha {
                 *x = -*x;
             }
             self.lu.solve_in_place(&mut self.r)?;
+            let mut dq = 0.0f64;
             for i in 0..self.q.len() {
                 let d = self.r[i];
+                dq = dq.max(d.abs());
                 self.q[i] += d;
                 self.v[i] += gamma_p * d;
                 self.a[i] += beta_p * d;
             }
             prev = res;
             iterations += 1;
+            if iterations >= 2 {
+                let theta = dq / prev_dq;
+                eta = if theta < 1.0 {
+                    theta / (1.0 - theta)
+                } else {
+                    f64::INFINITY
+                };
+            }
+            prev_dq = dq;
+            if eta * dq <= inc_tol {
+                break;
+            }
+        }
+        if eta.is_finite() {
+            self.eta = eta;
         }
         for i in 0..self.q.len() {
             self.abar[i] =

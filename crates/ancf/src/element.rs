@@ -95,6 +95,11 @@ const GAUSS_W: [f64; GAUSS_POINTS] = [
     0.236_926_885_056_189_1,
 ];
 
+/// Abscissa on [−1, 1] and weight of Gauss point `g` (`g < GAUSS_POINTS`).
+pub(crate) const fn gauss_rule(g: usize) -> (f64, f64) {
+    (GAUSS_T[g], GAUSS_W[g])
+}
+
 /// Cross-section properties of a cable, as stiffness and damping resultants.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CableSection {
@@ -174,6 +179,10 @@ struct GaussPoint {
     ds: f64,
     /// Shape functions `S₁..S₄` at the point.
     s: [f64; 4],
+    /// First derivatives `dS_i/ds` at the point.
+    d1: [f64; 4],
+    /// Second derivatives `d²S_i/ds²` at the point.
+    d2: [f64; 4],
     /// `B = [S′; S″]` expanded to 4×8, so that `(a, b) = B e`.
     b: Mat48,
 }
@@ -280,6 +289,8 @@ impl CableElement {
             gauss: std::array::from_fn(|_| GaussPoint {
                 ds: 0.0,
                 s: [0.0; 4],
+                d1: [0.0; 4],
+                d2: [0.0; 4],
                 b: Mat48::zeros(),
             }),
         };
@@ -297,6 +308,8 @@ impl CableElement {
             GaussPoint {
                 ds: 0.5 * GAUSS_W[g] * length,
                 s: proto.shape(xi),
+                d1,
+                d2,
                 b,
             }
         });
@@ -458,14 +471,75 @@ impl CableElement {
     /// A configuration with `r′ = 0` at a Gauss point gives non-finite output.
     pub fn internal_force(&self, sec: &CableSection, e: &Vec8, ed: &Vec8, f: &mut Vec8) {
         f.fill(0.0);
+        let mut out = [0.0; 8];
+        let (e8, ed8): ([f64; 8], [f64; 8]) = ((*e).into(), (*ed).into());
+        self.add_force(sec, 0.0, &e8, &ed8, &mut out);
+        f.copy_from_slice(&out);
+    }
+
+    /// ADDS the internal force of [`Self::internal_force`] plus the air drag of
+    /// [`Self::add_drag`] (coefficient `drag`, 0 for none) into `f`, for the element
+    /// coordinates `e` and velocities `ed`.
+    ///
+    /// This is the kernel of the time loop. It works on plain slices (the element's
+    /// coordinates are contiguous in the global vectors), expands `B = [S′; S″]` by hand
+    /// (half of its entries are zero), and evaluates the elastic, Kelvin–Voigt and drag
+    /// terms in one pass over the Gauss points with one square root and one division per
+    /// point. It does not allocate.
+    #[inline]
+    pub fn add_force(
+        &self,
+        sec: &CableSection,
+        drag: f64,
+        e: &[f64; 8],
+        ed: &[f64; 8],
+        f: &mut [f64; 8],
+    ) {
+        let (ea, da) = (sec.axial_stiffness, sec.axial_damping);
+        let (ei, di) = (sec.bending_stiffness, sec.bending_damping);
+        let mut acc = [0.0f64; 8];
         for gp in &self.gauss {
-            let w = gp.b * e;
-            let v = gp.b * ed;
-            let p = point_strain(&w);
-            let n = sec.axial_stiffness * p.eps + sec.axial_damping * p.d_eps.dot(&v);
-            let m = sec.bending_stiffness * p.kappa + sec.bending_damping * p.d_kappa.dot(&v);
-            let g = p.d_eps * n + p.d_kappa * m;
-            f.gemv_tr(gp.ds, &gp.b, &g, 1.0);
+            let (p, s) = (&gp.d1, &gp.d2);
+            // (a, b) = (r′, r″) and their rates.
+            let ax = p[0] * e[0] + p[1] * e[2] + p[2] * e[4] + p[3] * e[6];
+            let az = p[0] * e[1] + p[1] * e[3] + p[2] * e[5] + p[3] * e[7];
+            let bx = s[0] * e[0] + s[1] * e[2] + s[2] * e[4] + s[3] * e[6];
+            let bz = s[0] * e[1] + s[1] * e[3] + s[2] * e[5] + s[3] * e[7];
+            let vax = p[0] * ed[0] + p[1] * ed[2] + p[2] * ed[4] + p[3] * ed[6];
+            let vaz = p[0] * ed[1] + p[1] * ed[3] + p[2] * ed[5] + p[3] * ed[7];
+            let vbx = s[0] * ed[0] + s[1] * ed[2] + s[2] * ed[4] + s[3] * ed[6];
+            let vbz = s[0] * ed[1] + s[1] * ed[3] + s[2] * ed[5] + s[3] * ed[7];
+            // Strains and their gradients (see `point_strain`).
+            let n2 = ax * ax + az * az;
+            let n = n2.sqrt();
+            let inv_n = 1.0 / n;
+            let m = inv_n * inv_n * inv_n;
+            let c = ax * bz - az * bx;
+            let kappa = c * m;
+            let (tx, tz) = (ax * inv_n, az * inv_n);
+            let k3 = 3.0 * kappa * inv_n * inv_n;
+            let dk = [m * bz - k3 * ax, -m * bx - k3 * az, -m * az, m * ax];
+            let eps_dot = tx * vax + tz * vaz;
+            let kap_dot = dk[0] * vax + dk[1] * vaz + dk[2] * vbx + dk[3] * vbz;
+            let axial = gp.ds * (ea * (n - 1.0) + da * eps_dot);
+            let moment = gp.ds * (ei * kappa + di * kap_dot);
+            let g = [
+                tx * axial + dk[0] * moment,
+                tz * axial + dk[1] * moment,
+                dk[2] * moment,
+                dk[3] * moment,
+            ];
+            // Drag on the vertical velocity of the material point.
+            let sh = &gp.s;
+            let zd = sh[0] * ed[1] + sh[1] * ed[3] + sh[2] * ed[5] + sh[3] * ed[7];
+            let pd = drag * zd.abs() * zd * gp.ds;
+            for i in 0..4 {
+                acc[2 * i] += p[i] * g[0] + s[i] * g[2];
+                acc[2 * i + 1] += p[i] * g[1] + s[i] * g[3] + pd * sh[i];
+            }
+        }
+        for (fi, ai) in f.iter_mut().zip(acc) {
+            *fi += ai;
         }
     }
 

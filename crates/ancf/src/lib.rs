@@ -10,6 +10,7 @@
 pub mod catenary;
 pub mod dynamics;
 pub mod element;
+mod element_batch;
 pub mod error;
 pub mod model;
 pub mod presets;

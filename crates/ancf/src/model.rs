@@ -198,6 +198,8 @@ struct Wire {
     offset: usize,
     node_x: Vec<f64>,
     elements: Vec<CableElement>,
+    /// Reference lengths of the elements (the batched force kernel's input).
+    lengths: Vec<f64>,
     masses: Vec<Mat8>,
     gravity: Vec<Vec8>,
 }
@@ -328,11 +330,13 @@ impl Model {
                 fixed.push(offset + 4 * node + 1);
             }
             let n_nodes = node_x.len();
+            let lengths = elements.iter().map(CableElement::length).collect();
             wires.push(Wire {
                 spec,
                 offset,
                 node_x,
                 elements,
+                lengths,
                 masses,
                 gravity,
             });
@@ -740,23 +744,23 @@ impl Model {
     pub fn force(&self, q: &[f64], v: &[f64], f: &mut [f64]) -> Result<()> {
         f[..self.n_dofs].iter_mut().for_each(|x| *x = 0.0);
         let lf = self.load_factor;
-        let mut fe = Vec8::zeros();
         for w in &self.wires {
-            let sec = &w.spec.section;
-            let drag = w.spec.drag_coefficient;
-            for (i, el) in w.elements.iter().enumerate() {
+            for (i, g) in w.gravity.iter().enumerate() {
                 let o = w.offset + 4 * i;
-                let e = Vec8::from_column_slice(&q[o..o + 8]);
-                let ed = Vec8::from_column_slice(&v[o..o + 8]);
-                el.internal_force(sec, &e, &ed, &mut fe);
-                if drag > 0.0 {
-                    el.add_drag(drag, &ed, &mut fe, None);
-                }
-                fe -= lf * w.gravity[i];
-                for k in 0..8 {
-                    f[o + k] += fe[k];
+                for (fk, gk) in f[o..o + 8].iter_mut().zip(g.iter()) {
+                    *fk -= lf * gk;
                 }
             }
+            let range = w.offset..w.offset + 4 * w.n_nodes();
+            let short = || AncfError::InvalidModel("state vector shorter than the model".into());
+            crate::element_batch::add_wire_forces(
+                &w.spec.section,
+                w.spec.drag_coefficient,
+                &w.lengths,
+                q.get(range.clone()).ok_or_else(short)?,
+                v.get(range.clone()).ok_or_else(short)?,
+                f.get_mut(range).ok_or_else(short)?,
+            )?;
         }
         for pm in &self.point_masses {
             for k in 0..8 {

@@ -1,6 +1,9 @@
 //! Runs the paper's case at a speed and prints contact-force statistics and solver work.
 //!
 //! `cargo run --release -p panto --example paper_case -- 300 [vc] [dt] [element_length]`
+//!
+//! Environment: `CATENARY[=h]` (EN 50318 catenary), `XEND` (end of the run, m), `TOL`,
+//! `FULL` (full Newton), `DUMP` (print the channels).
 
 use panto::body_vibration::BodyVibrationSpec;
 use panto::config::{CaseConfig, WireConfig};
@@ -38,9 +41,9 @@ fn main() {
         cfg.contact.stiffness = 50_000.0;
         cfg.contact.damping = 0.0;
         cfg.body_vibration = BodyVibrationSpec::None;
-        if let Some(x) = std::env::var("XEND").ok().and_then(|s| s.parse().ok()) {
-            cfg.x_end = Some(x);
-        }
+    }
+    if let Some(x) = std::env::var("XEND").ok().and_then(|s| s.parse().ok()) {
+        cfg.x_end = Some(x);
     }
     if let Some(tol) = std::env::var("TOL").ok().and_then(|s| s.parse().ok()) {
         cfg.solver.tolerance = tol;

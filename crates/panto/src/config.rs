@@ -104,6 +104,8 @@ pub struct SolverConfig {
     pub max_iterations: usize,
     /// Keep factorizations while Newton converges.
     pub modified_newton: bool,
+    /// Increment test of the Newton iteration, m (0 = residual test only).
+    pub increment_tolerance: f64,
 }
 
 impl Default for SolverConfig {
@@ -117,6 +119,7 @@ impl Default for SolverConfig {
             tolerance: d.tolerance,
             max_iterations: d.max_iterations,
             modified_newton: d.modified_newton,
+            increment_tolerance: d.increment_tolerance,
         }
     }
 }
@@ -130,6 +133,7 @@ impl SolverConfig {
             tolerance: self.tolerance,
             max_iterations: self.max_iterations,
             modified_newton: self.modified_newton,
+            increment_tolerance: self.increment_tolerance,
             ..DynamicSettings::default()
         }
     }

@@ -681,9 +681,18 @@ impl DynamicSystem for CoupledSystem {
         }
     }
 
-    fn commit_step(&mut self, t: f64, q: &[f64], _v: &[f64], _a: &[f64]) {
+    fn commit_step(&mut self, t: f64, q: &[f64], v: &[f64], _a: &[f64]) {
         if self.static_mode {
             return;
+        }
+        // The integrator may accept a step on its increment test, after the last correction
+        // and without a new force evaluation: renew the contact state at the accepted state,
+        // so that the controller and the recorded channels see it.
+        for k in 0..self.units.len() {
+            if let Ok(c) = self.evaluate_contact(k, t, q, v) {
+                self.units[k].hint = c.element;
+                self.units[k].last = c;
+            }
         }
         for u in &mut self.units {
             let body = u.body.eval(t);
