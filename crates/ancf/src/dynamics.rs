@@ -202,7 +202,11 @@ pub struct GeneralizedAlpha {
     v: Vec<f64>,
     a: Vec<f64>,
     abar: Vec<f64>,
-    a_prev: Vec<f64>,
+    /// Trial state of the step being solved (swapped with the state when it converges).
+    tq: Vec<f64>,
+    tv: Vec<f64>,
+    ta: Vec<f64>,
+    tabar: Vec<f64>,
     r: Vec<f64>,
     saved_q: Vec<f64>,
     saved_v: Vec<f64>,
@@ -256,7 +260,10 @@ impl GeneralizedAlpha {
             v: vec![0.0; n],
             a: vec![0.0; n],
             abar: vec![0.0; n],
-            a_prev: vec![0.0; n],
+            tq: vec![0.0; n],
+            tv: vec![0.0; n],
+            ta: vec![0.0; n],
+            tabar: vec![0.0; n],
             r: vec![0.0; n],
             saved_q: vec![0.0; n],
             saved_v: vec![0.0; n],
@@ -330,8 +337,8 @@ impl GeneralizedAlpha {
     }
 
     /// One attempt at a step of length `h` from the current state with (modified or full)
-    /// Newton; on success the state is at `t + h`. On failure the state is garbage and the
-    /// caller restores it.
+    /// Newton, on the trial arrays; on success the trial state becomes the state, at `t + h`.
+    /// On failure the state is unchanged.
     fn attempt<S: DynamicSystem>(
         &mut self,
         system: &mut S,
@@ -343,16 +350,19 @@ impl GeneralizedAlpha {
         let t1 = self.t + h;
         let beta_p = (1.0 - am) / (h * h * beta * (1.0 - af));
         let gamma_p = gamma / (h * beta);
-        // Predictor: constant acceleration.
-        self.a_prev.copy_from_slice(&self.a);
+        let inv_1am = 1.0 / (1.0 - am);
+        let (cq0, cq1) = (h * h * (0.5 - beta), h * h * beta);
+        let (cv0, cv1) = (h * (1.0 - gamma), h * gamma);
+        // Predictor: constant acceleration, a_{n+1} = a_n, hence ā_{n+1} = (a_n − α_m ā_n)/(1 − α_m).
         for i in 0..self.q.len() {
-            let a1 = self.a[i];
-            let abar1 = (af * self.a_prev[i] + (1.0 - af) * a1 - am * self.abar[i]) / (1.0 - am);
-            self.q[i] += h * self.v[i] + h * h * ((0.5 - beta) * self.abar[i] + beta * abar1);
-            self.v[i] += h * ((1.0 - gamma) * self.abar[i] + gamma * abar1);
+            let (a0, abar0) = (self.a[i], self.abar[i]);
+            let abar1 = (a0 - am * abar0) * inv_1am;
+            self.tq[i] = self.q[i] + h * self.v[i] + cq0 * abar0 + cq1 * abar1;
+            self.tv[i] = self.v[i] + cv0 * abar0 + cv1 * abar1;
+            self.ta[i] = a0;
         }
         for &j in system.fixed_dofs() {
-            self.a[j] = 0.0;
+            self.ta[j] = 0.0;
         }
         let mut prev = f64::INFINITY;
         let mut fresh = false;
@@ -368,9 +378,9 @@ impl GeneralizedAlpha {
             0.0
         };
         loop {
-            system.force(t1, &self.q, &self.v, &mut self.r)?;
+            system.force(t1, &self.tq, &self.tv, &mut self.r)?;
             self.stats.residual_evaluations += 1;
-            self.mass.add_product(&self.a, &mut self.r);
+            self.mass.add_product(&self.ta, &mut self.r);
             self.filter.apply_vector(&mut self.r);
             res = norm_inf(&self.r) / self.scale;
             if !res.is_finite() {
@@ -397,7 +407,14 @@ impl GeneralizedAlpha {
                 for (v, m) in self.values.iter_mut().zip(mass) {
                     *v = beta_p * m;
                 }
-                system.add_force_jacobian(t1, &self.q, &self.v, 1.0, gamma_p, &mut self.values)?;
+                system.add_force_jacobian(
+                    t1,
+                    &self.tq,
+                    &self.tv,
+                    1.0,
+                    gamma_p,
+                    &mut self.values,
+                )?;
                 self.stats.jacobian_evaluations += 1;
                 self.filter.apply_matrix(&mut self.values);
                 self.factorize(t1)?;
@@ -412,9 +429,9 @@ impl GeneralizedAlpha {
             for i in 0..self.q.len() {
                 let d = self.r[i];
                 dq = dq.max(d.abs());
-                self.q[i] += d;
-                self.v[i] += gamma_p * d;
-                self.a[i] += beta_p * d;
+                self.tq[i] += d;
+                self.tv[i] += gamma_p * d;
+                self.ta[i] += beta_p * d;
             }
             prev = res;
             iterations += 1;
@@ -435,9 +452,13 @@ impl GeneralizedAlpha {
             self.eta = eta;
         }
         for i in 0..self.q.len() {
-            self.abar[i] =
-                (af * self.a_prev[i] + (1.0 - af) * self.a[i] - am * self.abar[i]) / (1.0 - am);
+            self.tabar[i] =
+                (af * self.a[i] + (1.0 - af) * self.ta[i] - am * self.abar[i]) * inv_1am;
         }
+        std::mem::swap(&mut self.q, &mut self.tq);
+        std::mem::swap(&mut self.v, &mut self.tv);
+        std::mem::swap(&mut self.a, &mut self.ta);
+        std::mem::swap(&mut self.abar, &mut self.tabar);
         self.t = t1;
         self.stats.newton_iterations += iterations;
         Ok(iterations)
@@ -472,12 +493,14 @@ impl GeneralizedAlpha {
         let step_index = self.step + 1;
         let t1 = self.t + h;
         system.begin_step(t1);
-        self.save();
         let result = match self.attempt(system, h, self.settings.modified_newton, step_index) {
             Ok(it) => Ok(it),
             Err(first @ (AncfError::Divergence { .. } | AncfError::NonFinite { .. })) => {
+                // The failed attempt left the state as it was; keep a copy of it, since
+                // sub-steps advance it.
                 self.stats.retried_steps += 1;
-                self.restore();
+                self.save();
+                self.factor_valid = false;
                 let mut out = Err(first);
                 'retry: for n in [1usize, 2, 4, 8] {
                     let mut total = 0;
