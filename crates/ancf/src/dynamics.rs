@@ -354,12 +354,18 @@ impl GeneralizedAlpha {
         let (cq0, cq1) = (h * h * (0.5 - beta), h * h * beta);
         let (cv0, cv1) = (h * (1.0 - gamma), h * gamma);
         // Predictor: constant acceleration, a_{n+1} = a_n, hence ā_{n+1} = (a_n − α_m ā_n)/(1 − α_m).
-        for i in 0..self.q.len() {
-            let (a0, abar0) = (self.a[i], self.abar[i]);
-            let abar1 = (a0 - am * abar0) * inv_1am;
-            self.tq[i] = self.q[i] + h * self.v[i] + cq0 * abar0 + cq1 * abar1;
-            self.tv[i] = self.v[i] + cv0 * abar0 + cv1 * abar1;
-            self.ta[i] = a0;
+        for ((((tq, tv), ta), (q, v)), (a, abar)) in self
+            .tq
+            .iter_mut()
+            .zip(self.tv.iter_mut())
+            .zip(self.ta.iter_mut())
+            .zip(self.q.iter().zip(&self.v))
+            .zip(self.a.iter().zip(&self.abar))
+        {
+            let abar1 = (a - am * abar) * inv_1am;
+            *tq = q + h * v + cq0 * abar + cq1 * abar1;
+            *tv = v + cv0 * abar + cv1 * abar1;
+            *ta = *a;
         }
         for &j in system.fixed_dofs() {
             self.ta[j] = 0.0;
@@ -425,14 +431,18 @@ impl GeneralizedAlpha {
                 *x = -*x;
             }
             self.lu.solve_in_place(&mut self.r)?;
-            let mut dq = 0.0f64;
-            for i in 0..self.q.len() {
-                let d = self.r[i];
-                dq = dq.max(d.abs());
-                self.tq[i] += d;
-                self.tv[i] += gamma_p * d;
-                self.ta[i] += beta_p * d;
+            for (((&d, tq), tv), ta) in self
+                .r
+                .iter()
+                .zip(self.tq.iter_mut())
+                .zip(self.tv.iter_mut())
+                .zip(self.ta.iter_mut())
+            {
+                *tq += d;
+                *tv += gamma_p * d;
+                *ta += beta_p * d;
             }
+            let dq = norm_inf(&self.r);
             prev = res;
             iterations += 1;
             if iterations >= 2 {
@@ -451,9 +461,13 @@ impl GeneralizedAlpha {
         if eta.is_finite() {
             self.eta = eta;
         }
-        for i in 0..self.q.len() {
-            self.tabar[i] =
-                (af * self.a[i] + (1.0 - af) * self.ta[i] - am * self.abar[i]) * inv_1am;
+        for ((tabar, a), (ta, abar)) in self
+            .tabar
+            .iter_mut()
+            .zip(&self.a)
+            .zip(self.ta.iter().zip(&self.abar))
+        {
+            *tabar = (af * a + (1.0 - af) * ta - am * abar) * inv_1am;
         }
         std::mem::swap(&mut self.q, &mut self.tq);
         std::mem::swap(&mut self.v, &mut self.tv);

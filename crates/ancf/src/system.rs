@@ -141,12 +141,25 @@ impl FixedDofFilter {
 
 /// Maximum norm; NaN if any entry is NaN, infinite if any is infinite.
 pub(crate) fn norm_inf(x: &[f64]) -> f64 {
-    let mut m = 0.0_f64;
-    for &v in x {
-        if v.is_nan() {
-            return f64::NAN;
+    // Four independent running maxima (no NaN branch in the loop); a NaN or infinity makes
+    // the running sum non-finite, and only then is the vector searched for a NaN.
+    let mut m = [0.0_f64; 4];
+    let mut sum = 0.0_f64;
+    let chunks = x.chunks_exact(4);
+    let rest = chunks.remainder();
+    for c in chunks {
+        for k in 0..4 {
+            let a = c[k].abs();
+            m[k] = if a > m[k] { a } else { m[k] };
+            sum += a;
         }
-        m = m.max(v.abs());
     }
-    m
+    for &v in rest {
+        m[0] = m[0].max(v.abs());
+        sum += v.abs();
+    }
+    if !sum.is_finite() && x.iter().any(|v| v.is_nan()) {
+        return f64::NAN;
+    }
+    m[0].max(m[1]).max(m[2].max(m[3]))
 }
