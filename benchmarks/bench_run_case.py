@@ -4,9 +4,9 @@
         [--control none] [--scenario paper2013] [--set solver.dt=5e-5 ...]
 
 For each speed it runs the case ``--repeat`` times in this process (one thread) and
-prints the best and median wall time, the simulated time, the real-time factor (wall time
-divided by simulated time: below 1 is faster than real time) and the solver's work
-counters of the last run. Needs the compiled extension (pip install .).
+prints the best and median wall time, the simulated time, the speed in multiples of real
+time (simulated time divided by the best wall time: above 1 is faster than real time) and
+the solver's work counters of the last run. Needs the compiled extension (pip install .).
 """
 
 from __future__ import annotations
@@ -42,7 +42,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     header = (
         f"{'speed km/h':>10} {'sim s':>7} {'wall best s':>11} {'wall median s':>13} "
-        f"{'RTF':>7} {'steps':>7} {'Newton it':>9} {'it/step':>7} {'factor.':>7} {'dofs':>6}"
+        f"{'x real':>7} {'steps':>7} {'Newton it':>9} {'it/step':>7} {'factor.':>7} {'dofs':>6}"
     )
     print(header)
     print("-" * len(header))
@@ -64,7 +64,7 @@ def main(argv: list[str] | None = None) -> int:
         iterations = stats.get("newton_iterations", 0)
         print(
             f"{speed:>10g} {sim:>7.3f} {best:>11.3f} {statistics.median(walls):>13.3f} "
-            f"{best / sim if sim > 0 else float('nan'):>7.3f} {steps:>7d} {iterations:>9d} "
+            f"{sim / best if best > 0 else float('inf'):>7.3f} {steps:>7d} {iterations:>9d} "
             f"{iterations / steps if steps else float('nan'):>7.2f} "
             f"{stats.get('factorizations', 0):>7d} {result.metadata.get('n_dofs', 0):>6d}"
         )
