@@ -215,6 +215,8 @@ pub struct GeneralizedAlpha {
     saved_t: f64,
     factor_valid: bool,
     scale: f64,
+    /// The residual tolerance, floored at a few times the force's round-off.
+    tolerance: f64,
     stats: SolverStats,
     last_iterations: usize,
     /// Estimate of `θ/(1 − θ)` from the last measured contraction `θ` of the increments.
@@ -272,6 +274,10 @@ impl GeneralizedAlpha {
             saved_t: 0.0,
             factor_valid: false,
             scale: system.force_scale().max(f64::MIN_POSITIVE),
+            tolerance: settings.tolerance.max(
+                crate::statics::ROUND_OFF_MARGIN * system.force_round_off()
+                    / system.force_scale().max(f64::MIN_POSITIVE),
+            ),
             stats,
             last_iterations: 0,
             eta: 1.0,
@@ -396,7 +402,7 @@ impl GeneralizedAlpha {
                     residual: res,
                 });
             }
-            if res <= self.settings.tolerance {
+            if res <= self.tolerance {
                 break;
             }
             if iterations >= self.settings.max_iterations {

@@ -936,6 +936,20 @@ impl Model {
         let applied: f64 = self.point_loads.iter().map(|p| p.force.abs().sum()).sum();
         s.max(applied)
     }
+    /// Round-off error of the element forces, N: absolute coordinates carry an error of about
+    /// `ε_mach·|x|`, which an element turns into an axial-force error of about
+    /// `EA·ε_mach·|x|/L` (1.6e-5 N for the paper's wire at x = 1 km with 0.25 m elements).
+    pub fn force_round_off(&self) -> f64 {
+        let mut e: f64 = 0.0;
+        for w in &self.wires {
+            let x_max = w.node_x.iter().fold(1.0_f64, |m, x| m.max(x.abs()));
+            let l_min = w.lengths.iter().fold(f64::INFINITY, |m, &l| m.min(l));
+            if l_min.is_finite() && l_min > 0.0 {
+                e = e.max(w.spec.section.axial_stiffness * f64::EPSILON * x_max / l_min);
+            }
+        }
+        e
+    }
 }
 
 fn nearest_node(node_x: &[f64], x: f64) -> usize {

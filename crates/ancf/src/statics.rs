@@ -73,6 +73,13 @@ impl StaticSolver {
 
     /// Solves for static equilibrium starting from `q` (overwritten with the solution):
     /// Newton with a backtracking line search at the full load; if that fails, load stepping.
+    ///
+    /// Within a solve the factorization of the last iteration is kept: a step with it is
+    /// taken first and kept if it halves the residual (modified Newton); otherwise the
+    /// Jacobian is assembled and factorized again. It is not carried from one solve to the
+    /// next: the system may have changed in ways that the old matrix does not know (a contact
+    /// point moved to another element, where a step with the old coupling can open the
+    /// contact and leave the strip unsupported).
     pub fn solve<S: DynamicSystem>(
         &mut self,
         system: &mut S,
@@ -87,6 +94,7 @@ impl StaticSolver {
             )));
         }
         let solver = &mut self.newton;
+        solver.factor_valid = false;
         let before = solver.lu.stats().numeric_factorizations;
         let mut report = StaticReport::default();
         let backup = q.to_vec();
@@ -151,9 +159,27 @@ struct Newton {
     base: Vec<f64>,
     zero: Vec<f64>,
     scale: f64,
+    /// Smallest attainable scaled residual: a few times the round-off of the force.
+    floor: f64,
+    /// Whether `lu` holds a factorization of this system (from an earlier iteration or solve)
+    /// that may serve as a modified-Newton iteration matrix.
+    factor_valid: bool,
 }
 
+/// With a kept (stale) factorization, a step is accepted only if it brings the residual
+/// below this fraction of the last one; otherwise the Jacobian is refactorized.
+const STALE_CONTRACTION: f64 = 0.5;
+
+/// The residual tests are floored at this multiple of the force's round-off
+/// ([`DynamicSystem::force_round_off`]).
+pub(crate) const ROUND_OFF_MARGIN: f64 = 4.0;
+
 impl Newton {
+    fn with_floor<S: DynamicSystem>(mut self, system: &S) -> Self {
+        self.floor = ROUND_OFF_MARGIN * system.force_round_off() / self.scale;
+        self
+    }
+
     fn new<S: DynamicSystem>(system: &S) -> Result<Self> {
         let n = system.n_dofs();
         let pattern = system.pattern();
@@ -168,7 +194,10 @@ impl Newton {
             base: vec![0.0; n],
             zero: vec![0.0; n],
             scale: system.force_scale().max(f64::MIN_POSITIVE),
-        })
+            floor: 0.0,
+            factor_valid: false,
+        }
+        .with_floor(system))
     }
 
     fn residual<S: DynamicSystem>(
@@ -194,6 +223,8 @@ impl Newton {
         settings: &StaticSettings,
         report: &mut StaticReport,
     ) -> Result<()> {
+        // The tolerance, floored at the residual's round-off level.
+        let tol = settings.tolerance.max(self.floor);
         let mut res = self.residual(system, q, false)?;
         for _ in 0..settings.max_iterations {
             if !res.is_finite() {
@@ -204,12 +235,32 @@ impl Newton {
                 });
             }
             report.residual = res;
-            if res <= settings.tolerance {
+            if res <= tol {
                 return Ok(());
+            }
+            if self.factor_valid {
+                // Modified Newton: try the kept factorization first (cheap: one solve and
+                // one residual); keep the step only if it contracts the residual well.
+                self.dq.iter_mut().zip(&self.r).for_each(|(d, r)| *d = -r);
+                self.lu.solve_in_place(&mut self.dq)?;
+                self.base.copy_from_slice(q);
+                for (qi, d) in q.iter_mut().zip(&self.dq) {
+                    *qi += d;
+                }
+                let trial = self.residual(system, q, true)?;
+                report.iterations += 1;
+                if trial.is_finite() && trial < STALE_CONTRACTION * res {
+                    std::mem::swap(&mut self.r, &mut self.trial);
+                    res = trial;
+                    continue;
+                }
+                q.copy_from_slice(&self.base);
+                self.factor_valid = false;
             }
             self.values.iter_mut().for_each(|x| *x = 0.0);
             system.add_force_jacobian(0.0, q, &self.zero, 1.0, 0.0, &mut self.values)?;
             self.filter.apply_matrix(&mut self.values);
+            self.factor_valid = false;
             self.lu.factorize(&self.values).map_err(|e| match e {
                 AncfError::SingularMatrix { detail, .. } => AncfError::SingularMatrix {
                     time: 0.0,
@@ -218,12 +269,13 @@ impl Newton {
                 },
                 other => other,
             })?;
+            self.factor_valid = true;
             self.dq.iter_mut().zip(&self.r).for_each(|(d, r)| *d = -r);
             self.lu.solve_in_place(&mut self.dq)?;
             report.iterations += 1;
             // Stagnation at round-off: the correction is below machine precision of q.
             let qmax = norm_inf(q).max(1.0);
-            if norm_inf(&self.dq) <= 1e-14 * qmax && res <= 1e3 * settings.tolerance {
+            if norm_inf(&self.dq) <= 1e-14 * qmax && res <= 1e3 * tol {
                 return Ok(());
             }
             // Backtracking line search on the maximum residual.
@@ -252,7 +304,7 @@ impl Newton {
             }
         }
         report.residual = res;
-        if res <= settings.tolerance {
+        if res <= tol {
             return Ok(());
         }
         Err(AncfError::Divergence {

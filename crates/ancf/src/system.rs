@@ -43,6 +43,11 @@ pub trait DynamicSystem {
     ) -> Result<()>;
     /// A representative force magnitude, N, used to scale the residual test.
     fn force_scale(&self) -> f64;
+    /// An estimate of the round-off error of `f`, N: the residual cannot be made smaller than
+    /// this, whatever the tolerance (the solvers floor their tests at a few times it).
+    fn force_round_off(&self) -> f64 {
+        0.0
+    }
 
     /// Scales the static loads (gravity, preloads, applied loads) for load stepping in the
     /// static solver. `1.0` is the full load; the default ignores the factor.

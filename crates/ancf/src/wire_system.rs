@@ -64,6 +64,9 @@ impl DynamicSystem for WireSystem {
     fn force_scale(&self) -> f64 {
         self.model.force_scale()
     }
+    fn force_round_off(&self) -> f64 {
+        self.model.force_round_off()
+    }
     fn set_load_factor(&mut self, lambda: f64) {
         self.model.set_load_factor(lambda);
     }

@@ -2,7 +2,7 @@
 //!
 //! `cargo run --release -p panto --example paper_case -- 300 [vc] [dt] [element_length]`
 //!
-//! Environment: `CATENARY[=h]` (EN 50318 catenary), `XEND` (end of the run, m), `TOL`,
+//! Environment: `CATENARY[=h]` (EN 50318 catenary), `SPANS` (spans of the trolley wire), `XEND` (end of the run, m), `TOL`,
 //! `FULL` (full Newton), `DUMP` (print the channels).
 
 use panto::body_vibration::BodyVibrationSpec;
@@ -30,6 +30,14 @@ fn main() {
         &mut cfg.wire,
     ) {
         w.element_length = h;
+    }
+    if let (Some(n), WireConfig::Trolley(w)) = (
+        std::env::var("SPANS")
+            .ok()
+            .and_then(|s| s.parse::<usize>().ok()),
+        &mut cfg.wire,
+    ) {
+        w.n_spans = n;
     }
     if let Ok(h) = std::env::var("CATENARY") {
         let mut c = ancf::CatenaryParams::default();

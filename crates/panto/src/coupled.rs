@@ -674,6 +674,13 @@ impl DynamicSystem for CoupledSystem {
         self.scale
     }
 
+    fn force_round_off(&self) -> f64 {
+        match &self.track {
+            Track::Flexible { model, .. } => model.force_round_off(),
+            _ => 0.0,
+        }
+    }
+
     fn set_load_factor(&mut self, lambda: f64) {
         self.load_factor = lambda;
         if let Track::Flexible { model, .. } = &mut self.track {
