@@ -7,6 +7,7 @@
 //!
 //! Units are SI throughout; `x` runs along the track, `z` is vertical, positive up.
 
+pub mod banded;
 pub mod catenary;
 pub mod dynamics;
 pub mod element;
@@ -24,7 +25,7 @@ pub use element::{CableElement, CableSection};
 pub use error::{AncfError, Result};
 pub use model::{LinkSpec, LinkTop, Located, Model, WireEnd, WirePoint, WireSpec};
 pub use presets::{TrolleyWire, TrolleyWireParams};
-pub use sparse::{SparseLu, SparsityPattern};
+pub use sparse::{LuKind, SparseLu, SparsityPattern};
 pub use statics::{solve_static, StaticReport, StaticSettings, StaticSolver};
 pub use system::{DynamicSystem, SolverStats};
 pub use wire_system::WireSystem;

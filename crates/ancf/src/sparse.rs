@@ -73,6 +73,7 @@ use faer::sparse::linalg::{LuError, SupernodalThreshold};
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMat};
 use faer::{Conj, MatMut, Par};
 
+use crate::banded::{BandInfo, BandedLu};
 use crate::error::{AncfError, Result};
 
 /// Builds a [`AncfError::SingularMatrix`] whose time and step the caller fills in.
@@ -211,34 +212,29 @@ impl SparsityPattern {
 /// Counters of the work done by a [`SparseLu`].
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct LuStats {
-    /// Symbolic analyses (column ordering); 1 for the lifetime of a [`SparseLu`].
+    /// Symbolic analyses: 1 for the analysis in [`SparseLu::new`] (band analysis or faer's
+    /// COLAMD ordering), plus 1 if faer's analysis had to be run later for a fallback.
     pub symbolic_analyses: usize,
-    /// Successful numeric factorizations.
+    /// Successful numeric factorizations (either path).
     pub numeric_factorizations: usize,
     /// Successful solves.
     pub solves: usize,
+    /// Factorizations where the band path rejected the values (small pivot, growth,
+    /// singular border) and faer's pivoting LU was used instead.
+    pub band_fallbacks: usize,
 }
 
-/// Sparse LU factorization with partial pivoting and a reused symbolic analysis.
-///
-/// ```
-/// use ancf::sparse::{SparseLu, SparsityPattern};
-/// // [[4, 1], [2, 3]] x = [1, 2]
-/// let pattern = SparsityPattern::from_entries(2, &[(0, 1), (1, 0)])?;
-/// let mut values = vec![0.0; pattern.nnz()];
-/// for &(r, c, v) in &[(0, 0, 4.0), (0, 1, 1.0), (1, 0, 2.0), (1, 1, 3.0)] {
-///     values[pattern.find(r, c).unwrap()] = v;
-/// }
-/// let mut lu = SparseLu::new(&pattern)?;
-/// lu.factorize(&values)?;
-/// let mut x = vec![1.0, 2.0];
-/// lu.solve_in_place(&mut x)?;
-/// assert!((x[0] - 0.1).abs() < 1e-14 && (x[1] - 0.6).abs() < 1e-14);
-/// # Ok::<(), ancf::AncfError>(())
-/// ```
-pub struct SparseLu {
-    /// Owned copy of the pattern in faer's form (checked once, in `new`).
-    a: SymbolicSparseColMat<usize>,
+/// Which factorization a [`SparseLu`] uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LuKind {
+    /// The bordered banded LU of [`crate::banded`] (no pivoting in the band).
+    Banded,
+    /// faer's simplicial sparse LU with partial pivoting.
+    Faer,
+}
+
+/// faer's simplicial LU with partial pivoting on a fixed pattern.
+struct FaerLu {
     /// Symbolic analysis: the fill-reducing column permutation.
     symbolic: SymbolicLu<usize>,
     /// Numeric factors of the last factorization.
@@ -247,37 +243,11 @@ pub struct SparseLu {
     row_perm_inv: Vec<usize>,
     /// Scratch for both the numeric factorization and the solve.
     mem: MemBuffer,
-    factorized: bool,
-    stats: LuStats,
 }
 
-impl std::fmt::Debug for SparseLu {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("SparseLu")
-            .field("n", &self.n())
-            .field("nnz", &self.a.row_idx().len())
-            .field("factorized", &self.factorized)
-            .field("factor_nnz", &self.factor_nnz())
-            .field("stats", &self.stats)
-            .finish()
-    }
-}
-
-impl SparseLu {
-    /// Runs the symbolic analysis of `pattern` (once) and allocates all scratch.
-    ///
-    /// # Errors
-    /// [`AncfError::SingularMatrix`] if faer's symbolic analysis fails (out of
-    /// memory) or the scratch cannot be allocated.
-    pub fn new(pattern: &SparsityPattern) -> Result<Self> {
-        let n = pattern.n();
-        let a = SymbolicSparseColMat::new_checked(
-            n,
-            n,
-            pattern.col_ptr().to_vec(),
-            None,
-            pattern.row_idx().to_vec(),
-        );
+impl FaerLu {
+    fn new(a: &SymbolicSparseColMat<usize>) -> Result<Self> {
+        let n = a.nrows();
         // faer's COLAMD calls a row or column dense when its degree exceeds
         // max(16, knob·n) (not knob·√n as its doc comment says); with the default knob 0.5 the
         // pantograph's coupling rows/columns of a catenary (degree just under n/2) were not
@@ -302,71 +272,21 @@ impl SparseLu {
         ]);
         let mem = MemBuffer::try_new(req)
             .map_err(|_| singular("cannot allocate the LU scratch buffer".to_string()))?;
-
         Ok(Self {
-            a,
             symbolic,
             lu: SimplicialLu::new(),
             row_perm_fwd: vec![0; n],
             row_perm_inv: vec![0; n],
             mem,
-            factorized: false,
-            stats: LuStats {
-                symbolic_analyses: 1,
-                ..LuStats::default()
-            },
         })
     }
 
-    /// Dimension of the matrix.
-    pub fn n(&self) -> usize {
-        self.a.nrows()
+    fn factor_nnz(&self) -> usize {
+        self.lu.l_factor_unsorted().row_idx().len() + self.lu.u_factor_unsorted().row_idx().len()
     }
 
-    /// Stored entries of `L` plus `U` of the current factorization (0 if none);
-    /// a measure of the fill.
-    pub fn factor_nnz(&self) -> usize {
-        if self.factorized {
-            self.lu.l_factor_unsorted().row_idx().len()
-                + self.lu.u_factor_unsorted().row_idx().len()
-        } else {
-            0
-        }
-    }
-
-    /// Numeric LU factorization of the matrix with the analysed pattern and the
-    /// given values (in the order of [`SparsityPattern::row_idx`]), reusing the
-    /// symbolic analysis.
-    ///
-    /// On error the previous factorization is invalidated, so a following
-    /// [`solve_in_place`](Self::solve_in_place) fails too.
-    ///
-    /// # Errors
-    /// * [`AncfError::InvalidParameter`] if `values.len() != nnz`.
-    /// * [`AncfError::SingularMatrix`] if a value is NaN or infinite, if the matrix
-    ///   is structurally singular, or if a pivot is zero, non-finite, or smaller than
-    ///   `f64::EPSILON` times the largest entry of its column of `U` (numerically
-    ///   singular).
-    pub fn factorize(&mut self, values: &[f64]) -> Result<()> {
-        self.factorized = false;
-        let nnz = self.a.row_idx().len();
-        if values.len() != nnz {
-            return Err(AncfError::invalid(
-                "values.len()",
-                values.len(),
-                &format!("the pattern's nnz = {nnz}"),
-            ));
-        }
-        if let Some(p) = values.iter().position(|v| !v.is_finite()) {
-            let col = self.a.col_ptr().partition_point(|&s| s <= p) - 1;
-            let row = self.a.row_idx()[p];
-            return Err(singular(format!(
-                "non-finite matrix entry {} at ({row}, {col})",
-                values[p]
-            )));
-        }
-
-        let a = SparseColMatRef::new(self.a.as_ref(), values);
+    fn factorize(&mut self, a: &SymbolicSparseColMat<usize>, values: &[f64]) -> Result<()> {
+        let a = SparseColMatRef::new(a.as_ref(), values);
         let col_perm = self.symbolic.col_perm();
         simplicial::factorize_simplicial_numeric_lu(
             &mut self.row_perm_fwd,
@@ -383,11 +303,7 @@ impl SparseLu {
             )),
             LuError::Generic(err) => singular(format!("numeric LU factorization failed: {err:?}")),
         })?;
-
-        self.check_pivots(col_perm.arrays().0)?;
-        self.factorized = true;
-        self.stats.numeric_factorizations += 1;
-        Ok(())
+        self.check_pivots(col_perm.arrays().0)
     }
 
     /// Checks every pivot `U[j, j]` against the largest entry of column `j` of `U`.
@@ -398,7 +314,7 @@ impl SparseLu {
         let col_ptr = u.symbolic().col_ptr();
         let rows = u.symbolic().row_idx();
         let vals = u.val();
-        for j in 0..self.n() {
+        for j in 0..col_ptr.len() - 1 {
             let mut pivot = 0.0f64;
             let mut col_max = 0.0f64;
             let mut finite = true;
@@ -426,6 +342,200 @@ impl SparseLu {
         Ok(())
     }
 
+    fn solve_in_place(&mut self, rhs: &mut [f64]) {
+        let n = rhs.len();
+        let row_perm = PermRef::new_checked(&self.row_perm_fwd, &self.row_perm_inv, n);
+        let col_perm = self.symbolic.col_perm();
+        self.lu.solve_in_place_with_conj(
+            row_perm,
+            col_perm,
+            Conj::No,
+            MatMut::from_column_major_slice_mut(rhs, n, 1),
+            Par::Seq,
+            MemStack::new(&mut self.mem),
+        );
+    }
+}
+
+/// Sparse LU factorization of the iteration matrices: a bordered banded LU when the
+/// pattern allows it, faer's pivoting sparse LU otherwise or as a fallback; the analysis
+/// is done once and reused by every factorization (see the [module documentation](self)).
+///
+/// ```
+/// use ancf::sparse::{SparseLu, SparsityPattern};
+/// // [[4, 1], [2, 3]] x = [1, 2]
+/// let pattern = SparsityPattern::from_entries(2, &[(0, 1), (1, 0)])?;
+/// let mut values = vec![0.0; pattern.nnz()];
+/// for &(r, c, v) in &[(0, 0, 4.0), (0, 1, 1.0), (1, 0, 2.0), (1, 1, 3.0)] {
+///     values[pattern.find(r, c).unwrap()] = v;
+/// }
+/// let mut lu = SparseLu::new(&pattern)?;
+/// lu.factorize(&values)?;
+/// let mut x = vec![1.0, 2.0];
+/// lu.solve_in_place(&mut x)?;
+/// assert!((x[0] - 0.1).abs() < 1e-14 && (x[1] - 0.6).abs() < 1e-14);
+/// # Ok::<(), ancf::AncfError>(())
+/// ```
+pub struct SparseLu {
+    /// Owned copy of the pattern in faer's form (checked once, in `new`).
+    a: SymbolicSparseColMat<usize>,
+    /// The band path, if the analysis found the pattern suitable.
+    band: Option<BandedLu>,
+    /// faer's path: created in `new` when there is no band path, else lazily at the
+    /// first band failure, and kept.
+    faer: Option<FaerLu>,
+    /// The path holding the current factorization (`None`: no valid factorization).
+    current: Option<LuKind>,
+    stats: LuStats,
+}
+
+impl std::fmt::Debug for SparseLu {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SparseLu")
+            .field("n", &self.n())
+            .field("nnz", &self.a.row_idx().len())
+            .field("kind", &self.kind())
+            .field("band", &self.band_info())
+            .field("factorized", &self.is_factorized())
+            .field("factor_nnz", &self.factor_nnz())
+            .field("stats", &self.stats)
+            .finish()
+    }
+}
+
+impl SparseLu {
+    /// Analyses `pattern` once and allocates all scratch: the bordered-band analysis
+    /// ([`BandedLu::analyze`]); if the pattern is not of that kind, faer's symbolic
+    /// analysis (COLAMD ordering) instead.
+    ///
+    /// # Errors
+    /// [`AncfError::SingularMatrix`] if faer's symbolic analysis fails (out of
+    /// memory) or the scratch cannot be allocated.
+    pub fn new(pattern: &SparsityPattern) -> Result<Self> {
+        let mut lu = Self::without_analysis(pattern);
+        lu.band = BandedLu::analyze(pattern);
+        if lu.band.is_none() {
+            lu.faer = Some(FaerLu::new(&lu.a)?);
+        }
+        Ok(lu)
+    }
+
+    /// Like [`new`](Self::new) but always uses faer's pivoting LU (reference solutions,
+    /// benchmarks).
+    ///
+    /// # Errors
+    /// As [`new`](Self::new).
+    pub fn new_faer(pattern: &SparsityPattern) -> Result<Self> {
+        let mut lu = Self::without_analysis(pattern);
+        lu.faer = Some(FaerLu::new(&lu.a)?);
+        Ok(lu)
+    }
+
+    fn without_analysis(pattern: &SparsityPattern) -> Self {
+        let n = pattern.n();
+        let a = SymbolicSparseColMat::new_checked(
+            n,
+            n,
+            pattern.col_ptr().to_vec(),
+            None,
+            pattern.row_idx().to_vec(),
+        );
+        Self {
+            a,
+            band: None,
+            faer: None,
+            current: None,
+            stats: LuStats {
+                symbolic_analyses: 1,
+                ..LuStats::default()
+            },
+        }
+    }
+
+    /// Dimension of the matrix.
+    pub fn n(&self) -> usize {
+        self.a.nrows()
+    }
+
+    /// The path of the current factorization; before the first factorization (or after
+    /// a failed one) the path that will be tried first.
+    pub fn kind(&self) -> LuKind {
+        match (self.current, &self.band) {
+            (Some(kind), _) => kind,
+            (None, Some(_)) => LuKind::Banded,
+            (None, None) => LuKind::Faer,
+        }
+    }
+
+    /// Shape of the bordered band (`None` if the band path is not available).
+    pub fn band_info(&self) -> Option<BandInfo> {
+        self.band.as_ref().map(BandedLu::info)
+    }
+
+    /// Stored entries of the factors of the current factorization (0 if none); a
+    /// measure of the fill. For the band path: the band, `A⁻¹B`, `C` and the corner.
+    pub fn factor_nnz(&self) -> usize {
+        match (self.current, &self.band, &self.faer) {
+            (Some(LuKind::Banded), Some(b), _) => b.info().storage,
+            (Some(LuKind::Faer), _, Some(f)) => f.factor_nnz(),
+            _ => 0,
+        }
+    }
+
+    /// Numeric LU factorization of the matrix with the analysed pattern and the
+    /// given values (in the order of [`SparsityPattern::row_idx`]), reusing the
+    /// analysis. The band path is tried first (if available); if it rejects the values,
+    /// faer's pivoting LU is used (its symbolic analysis is run on first need and kept).
+    ///
+    /// On error the previous factorization is invalidated, so a following
+    /// [`solve_in_place`](Self::solve_in_place) fails too.
+    ///
+    /// # Errors
+    /// * [`AncfError::InvalidParameter`] if `values.len() != nnz`.
+    /// * [`AncfError::SingularMatrix`] if a value is NaN or infinite, if the matrix
+    ///   is structurally singular, or if a pivot of faer's LU is zero, non-finite, or
+    ///   smaller than `f64::EPSILON` times the largest entry of its column of `U`
+    ///   (numerically singular).
+    pub fn factorize(&mut self, values: &[f64]) -> Result<()> {
+        self.current = None;
+        let nnz = self.a.row_idx().len();
+        if values.len() != nnz {
+            return Err(AncfError::invalid(
+                "values.len()",
+                values.len(),
+                &format!("the pattern's nnz = {nnz}"),
+            ));
+        }
+        if let Some(p) = values.iter().position(|v| !v.is_finite()) {
+            let col = self.a.col_ptr().partition_point(|&s| s <= p) - 1;
+            let row = self.a.row_idx()[p];
+            return Err(singular(format!(
+                "non-finite matrix entry {} at ({row}, {col})",
+                values[p]
+            )));
+        }
+
+        if let Some(band) = &mut self.band {
+            if band.factorize(values).is_ok() {
+                self.current = Some(LuKind::Banded);
+                self.stats.numeric_factorizations += 1;
+                return Ok(());
+            }
+            self.stats.band_fallbacks += 1;
+        }
+        let faer = match &mut self.faer {
+            Some(f) => f,
+            None => {
+                self.stats.symbolic_analyses += 1;
+                self.faer.insert(FaerLu::new(&self.a)?)
+            }
+        };
+        faer.factorize(&self.a, values)?;
+        self.current = Some(LuKind::Faer);
+        self.stats.numeric_factorizations += 1;
+        Ok(())
+    }
+
     /// Solves `A x = rhs` with the current factorization, overwriting `rhs` with `x`.
     ///
     /// # Errors
@@ -436,11 +546,11 @@ impl SparseLu {
     /// * [`AncfError::NonFinite`] if `rhs` contains NaN or infinity (`residual` holds
     ///   the offending value).
     pub fn solve_in_place(&mut self, rhs: &mut [f64]) -> Result<()> {
-        if !self.factorized {
+        let Some(kind) = self.current else {
             return Err(singular(
                 "no valid LU factorization: factorize() was not called or failed".to_string(),
             ));
-        }
+        };
         let n = self.n();
         if rhs.len() != n {
             return Err(AncfError::invalid(
@@ -456,17 +566,15 @@ impl SparseLu {
                 residual: bad,
             });
         }
-
-        let row_perm = PermRef::new_checked(&self.row_perm_fwd, &self.row_perm_inv, n);
-        let col_perm = self.symbolic.col_perm();
-        self.lu.solve_in_place_with_conj(
-            row_perm,
-            col_perm,
-            Conj::No,
-            MatMut::from_column_major_slice_mut(rhs, n, 1),
-            Par::Seq,
-            MemStack::new(&mut self.mem),
-        );
+        match (kind, &mut self.band, &mut self.faer) {
+            (LuKind::Banded, Some(b), _) => b.solve_in_place(rhs),
+            (LuKind::Faer, _, Some(f)) => f.solve_in_place(rhs),
+            _ => {
+                return Err(singular(
+                    "internal error: the factorization path is missing".to_string(),
+                ))
+            }
+        }
         if rhs.iter().any(|v| !v.is_finite()) {
             return Err(singular(
                 "the LU solution overflowed: the matrix is numerically singular".to_string(),
@@ -478,7 +586,7 @@ impl SparseLu {
 
     /// Whether a valid factorization is available for [`solve_in_place`](Self::solve_in_place).
     pub fn is_factorized(&self) -> bool {
-        self.factorized
+        self.current.is_some()
     }
 
     /// Work counters.

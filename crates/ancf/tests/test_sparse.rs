@@ -9,8 +9,8 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::time::Instant;
 
-use ancf::sparse::{spmv, LuStats, SparseLu, SparsityPattern};
-use ancf::AncfError;
+use ancf::sparse::{spmv, LuKind, LuStats, SparseLu, SparsityPattern};
+use ancf::{AncfError, CatenaryParams, DynamicSystem, Model, TrolleyWireParams, WireSystem};
 use nalgebra::{DMatrix, DVector};
 
 // ---------------------------------------------------------------------------
@@ -328,7 +328,8 @@ fn refactorization_reuses_symbolic_analysis() {
         LuStats {
             symbolic_analyses: 1,
             numeric_factorizations: 0,
-            solves: 0
+            solves: 0,
+            band_fallbacks: 0
         }
     );
     assert!(!lu.is_factorized());
@@ -496,6 +497,353 @@ fn sparse_lu_is_send() {
 }
 
 // ---------------------------------------------------------------------------
+// Bordered band path (`ancf::banded`) versus faer's pivoting LU
+// ---------------------------------------------------------------------------
+
+/// Tolerances of the band-path comparisons. All test matrices below are strictly
+/// diagonally dominant by rows and columns (random ones) or mass-dominated iteration
+/// matrices `β'M + γ'C + K` (real ones), so they are well conditioned (κ ≲ 1e3-1e5) and
+/// both LUs (unpivoted band with growth ≤ ~2, pivoted faer) are backward stable: the
+/// relative residual ‖Ax − b‖₂/‖b‖₂ is a few ε (observed ~1e-16) whatever the
+/// conditioning, so 1e-12 leaves orders of magnitude of margin while still catching any
+/// wrong slot, permutation or Schur-complement term (those give O(1) errors). The two
+/// solutions then agree to about κ·ε; 1e-9 (∞-norm, relative) covers κ up to ~1e6.
+const RESIDUAL_TOL: f64 = 1e-12;
+const AGREEMENT_TOL: f64 = 1e-9;
+
+/// Factorizes and solves with the band path (asserting it is used) and with faer, and
+/// checks the residuals and the agreement.
+fn check_band_against_faer(pattern: &SparsityPattern, values: &[f64], b: &[f64], what: &str) {
+    let mut band = SparseLu::new(pattern).unwrap();
+    assert_eq!(band.kind(), LuKind::Banded, "{what}: band path not chosen");
+    let x = sparse_solve(&mut band, values, b);
+    assert_eq!(band.kind(), LuKind::Banded, "{what}: band path fell back");
+    assert_eq!(band.stats().band_fallbacks, 0, "{what}");
+    let mut faer = SparseLu::new_faer(pattern).unwrap();
+    assert_eq!(faer.kind(), LuKind::Faer);
+    let x_faer = sparse_solve(&mut faer, values, b);
+    let res = relative_residual(pattern, values, &x, b);
+    let res_faer = relative_residual(pattern, values, &x_faer, b);
+    let diff = relative_difference(&x, &x_faer);
+    println!(
+        "{what}: n = {}, band {:?}, residual band {res:.1e} / faer {res_faer:.1e}, \
+         difference {diff:.1e}",
+        pattern.n(),
+        band.band_info().unwrap()
+    );
+    assert!(res < RESIDUAL_TOL, "{what}: band relative residual {res:e}");
+    assert!(
+        res_faer < RESIDUAL_TOL,
+        "{what}: faer relative residual {res_faer:e}"
+    );
+    assert!(
+        diff < AGREEMENT_TOL,
+        "{what}: band vs faer difference {diff:e}"
+    );
+}
+
+/// Pattern of a band with `lower`/`upper` half-bandwidths (structurally unsymmetric if
+/// they differ) plus `border` dense rows/columns at scattered positions, each coupled to
+/// every other vertex.
+fn band_border_pattern(n: usize, lower: usize, upper: usize, border: &[usize]) -> SparsityPattern {
+    let mut entries = Vec::new();
+    for j in 0..n {
+        for i in j.saturating_sub(upper)..(j + lower + 1).min(n) {
+            entries.push((i, j));
+        }
+    }
+    for &a in border {
+        for j in 0..n {
+            entries.push((a, j));
+            entries.push((j, a));
+        }
+    }
+    SparsityPattern::from_entries(n, &entries).unwrap()
+}
+
+/// Reference: faer's pivoting LU and nalgebra's dense LU on random diagonally dominant
+/// matrices with unsymmetric values (and an unsymmetric band for one case), for several
+/// sizes and border counts. Tolerances: see [`RESIDUAL_TOL`]; dense agreement 1e-10.
+#[test]
+fn band_border_random_matches_faer_and_dense() {
+    let cases: &[(usize, usize, usize, &[usize])] = &[
+        (200, 3, 3, &[0, 77, 199]),
+        (700, 7, 7, &[5, 350, 698, 699]),
+        (1000, 4, 9, &[123]),
+        (1607, 7, 7, &[1604, 1605, 1606]),
+        (900, 12, 12, &[]),
+    ];
+    for (k, &(n, lower, upper, border)) in cases.iter().enumerate() {
+        let pattern = band_border_pattern(n, lower, upper, border);
+        for seed in [1u64, 2] {
+            let values = random_values(&pattern, 31 * k as u64 + seed, Some(1.0));
+            let b = random_rhs(n, 17 + seed);
+            check_band_against_faer(&pattern, &values, &b, &format!("random case {k}"));
+            let info = SparseLu::new(&pattern).unwrap().band_info().unwrap();
+            assert_eq!(info.n_border, border.len(), "case {k}");
+            assert!(info.lower <= lower.max(upper) && info.upper <= lower.max(upper));
+            if n <= 1000 {
+                let mut lu = SparseLu::new(&pattern).unwrap();
+                let x = sparse_solve(&mut lu, &values, &b);
+                let x_ref = dense_solve(&pattern, &values, &b);
+                assert!(relative_difference(&x, &x_ref) < 1e-10, "case {k}");
+            }
+        }
+    }
+}
+
+/// The existing arrow test pattern (n = 500) takes the band path: 3 border vertices and
+/// the half-bandwidth 8 of the band (exact comparison of the analysis).
+#[test]
+fn banded_arrow_pattern_is_analysed_as_band() {
+    let pattern = banded_arrow_pattern(500, 8);
+    let lu = SparseLu::new(&pattern).unwrap();
+    let info = lu.band_info().expect("band path");
+    assert_eq!(info.n_border, 3);
+    assert_eq!(info.n_core, 497);
+    assert!(info.lower <= 8 && info.upper <= 8, "{info:?}");
+    // A small matrix whose arrow is below the dense threshold (degree 40 < 64): no
+    // border; the whole matrix is one (wide) band, still correct.
+    let small = banded_arrow_pattern(60, 8);
+    let mut lu = SparseLu::new(&small).unwrap();
+    if let Some(info) = lu.band_info() {
+        assert_eq!(info.n_border, 0);
+    }
+    let values = random_values(&small, 3, Some(1.0));
+    let b = random_rhs(60, 4);
+    let x = sparse_solve(&mut lu, &values, &b);
+    assert!(relative_residual(&small, &values, &x, &b) < RESIDUAL_TOL);
+}
+
+/// Iteration matrix `β'M + γ'C + K` (β' = 4e8, γ' = 2e4: generalized α with h = 1e-4) of
+/// a wire model on its own pattern, with the fixed coordinates filtered (zero row and
+/// column, 1 on the diagonal) as the solvers do.
+fn iteration_matrix(system: &mut WireSystem) -> Vec<f64> {
+    let (beta_p, gamma_p) = (4.0e8, 2.0e4);
+    let n = system.n_dofs();
+    let q = system.model.initial_coordinates().to_vec();
+    let v = vec![0.0; n];
+    let mut values: Vec<f64> = system.mass_values().iter().map(|m| beta_p * m).collect();
+    system
+        .add_force_jacobian(0.0, &q, &v, 1.0, gamma_p, &mut values)
+        .unwrap();
+    let pattern = system.pattern().clone();
+    let mut fixed = vec![false; n];
+    for &j in system.fixed_dofs() {
+        fixed[j] = true;
+    }
+    for j in 0..n {
+        for k in pattern.col_ptr()[j]..pattern.col_ptr()[j + 1] {
+            let i = pattern.row_idx()[k];
+            if fixed[i] || fixed[j] {
+                values[k] = if i == j { 1.0 } else { 0.0 };
+            }
+        }
+    }
+    values
+}
+
+/// The coupled pattern of `panto::coupled`: the wire model's entries plus, for each of
+/// `n_panto` pantograph masses, a dense 3×3 block and a row and a column coupling it to
+/// every coordinate of the contact wire (`contact` = first coordinate, `len`). Values:
+/// the wire's iteration matrix, a pantograph block `β'm + k` (m = 5..15 kg, k ~ 1e4 N/m,
+/// coupled to its neighbour) and a contact stiffness 5e4·g·gᵀ on the 8 coordinates of
+/// one contact-wire element (nonzero only there, as in the simulator).
+fn coupled_system(model: Model, contact: usize, len: usize) -> (SparsityPattern, Vec<f64>) {
+    let mut system = WireSystem::new(model).unwrap();
+    let wire_values = iteration_matrix(&mut system);
+    let nw = system.n_dofs();
+    let np = 3;
+    let n = nw + np;
+    let mut entries = system.model.pattern_entries();
+    for a in 0..np {
+        for b in 0..np {
+            entries.push((nw + a, nw + b));
+        }
+        for j in contact..contact + len {
+            entries.push((nw + a, j));
+            entries.push((j, nw + a));
+        }
+    }
+    let pattern = SparsityPattern::from_entries(n, &entries).unwrap();
+    let mut values = vec![0.0; pattern.nnz()];
+    let wp = system.pattern();
+    for j in 0..nw {
+        for k in wp.col_ptr()[j]..wp.col_ptr()[j + 1] {
+            values[pattern.find(wp.row_idx()[k], j).unwrap()] = wire_values[k];
+        }
+    }
+    let beta_p = 4.0e8;
+    let masses = [5.0, 10.0, 15.0];
+    for a in 0..np {
+        values[pattern.find(nw + a, nw + a).unwrap()] = beta_p * masses[a] + 2.0e4;
+        if a + 1 < np {
+            values[pattern.find(nw + a, nw + a + 1).unwrap()] = -1.0e4;
+            values[pattern.find(nw + a + 1, nw + a).unwrap()] = -1.0e4;
+        }
+    }
+    // Contact at the middle element of the contact wire: g = shape-function-like weights
+    // on its vertical coordinates, G = [−g; 1] couples the strip (nw) to the wire.
+    let first = contact + 4 * (len / 8);
+    let g = [0.0, 0.5, 0.0, 0.06, 0.0, 0.5, 0.0, -0.06];
+    let kc = 5.0e4;
+    for (r, &gr) in g.iter().enumerate() {
+        for (c, &gc) in g.iter().enumerate() {
+            values[pattern.find(first + r, first + c).unwrap()] += kc * gr * gc;
+        }
+        values[pattern.find(first + r, nw).unwrap()] -= kc * gr;
+        values[pattern.find(nw, first + r).unwrap()] -= kc * gr;
+    }
+    values[pattern.find(nw, nw).unwrap()] += kc;
+    (pattern, values)
+}
+
+/// The paper's wire (2 spans, 400 elements, n = 1604 + 3) with a 3-DOF arrow over the
+/// whole contact wire. Reference: faer's pivoting LU; tolerances see [`RESIDUAL_TOL`].
+/// The band path must be chosen with the 3 pantograph DOFs as border and the natural
+/// half-bandwidth 7 (4 coordinates per node, elements couple neighbouring nodes).
+#[test]
+fn paper_wire_with_arrow_uses_band_and_matches_faer() {
+    let wire = TrolleyWireParams::default().build().unwrap();
+    let len = wire.model.n_dofs();
+    let (pattern, values) = coupled_system(wire.model, 0, len);
+    assert_eq!(pattern.n(), 1607);
+    let info = SparseLu::new(&pattern)
+        .unwrap()
+        .band_info()
+        .expect("band path");
+    assert_eq!(info.n_border, 3);
+    assert_eq!((info.lower, info.upper), (7, 7), "{info:?}");
+    let b = random_rhs(pattern.n(), 5);
+    check_band_against_faer(&pattern, &values, &b, "paper wire + arrow");
+}
+
+/// A 2-span catenary (contact wire + messenger + droppers, 0.5 m elements) with the
+/// arrow over the contact wire. The two wires are numbered one after the other, so the
+/// natural band is ~n/2 wide; RCM must interleave them into a narrow band. Reference:
+/// faer; tolerances see [`RESIDUAL_TOL`].
+#[test]
+fn catenary_with_arrow_uses_rcm_band_and_matches_faer() {
+    let cat = CatenaryParams {
+        n_spans: 2,
+        element_length: 0.5,
+        ..CatenaryParams::default()
+    }
+    .build()
+    .unwrap();
+    let contact = cat.model.wire_offset(cat.contact_wire).unwrap();
+    let len = 4 * cat.model.node_positions(cat.contact_wire).unwrap().len();
+    let (pattern, values) = coupled_system(cat.model, contact, len);
+    let info = SparseLu::new(&pattern)
+        .unwrap()
+        .band_info()
+        .expect("band path");
+    assert_eq!(info.n_border, 3, "{info:?}");
+    assert!(info.rcm, "{info:?}");
+    assert!(info.lower.max(info.upper) < 40, "{info:?}");
+    let b = random_rhs(pattern.n(), 6);
+    check_band_against_faer(&pattern, &values, &b, "catenary + arrow");
+}
+
+/// A matrix that needs row exchanges: the diagonal-dominant arrow matrix with a zero
+/// diagonal on its first two rows, made nonsingular by a dominant 2×2 off-diagonal block
+/// [[0, t], [−t, 0]] (the first pivot is exactly zero, so no elimination without row
+/// exchanges exists). The band path must reject it and faer's LU, analysed lazily, must
+/// solve it. Reference: nalgebra dense LU, 1e-10 relative; afterwards a good matrix goes
+/// through the band path again without a new analysis.
+#[test]
+fn indefinite_matrix_falls_back_to_faer() {
+    let n = 500;
+    let pattern = banded_arrow_pattern(n, 8);
+    let mut lu = SparseLu::new(&pattern).unwrap();
+    assert_eq!(lu.kind(), LuKind::Banded);
+    let good = random_values(&pattern, 41, Some(1.0));
+    let mut values = good.clone();
+    let k = 0;
+    let t = 2.0 * values[pattern.find(k, k).unwrap()].abs();
+    values[pattern.find(k, k).unwrap()] = 0.0;
+    values[pattern.find(k + 1, k + 1).unwrap()] = 0.0;
+    values[pattern.find(k, k + 1).unwrap()] = t;
+    values[pattern.find(k + 1, k).unwrap()] = -t;
+    let b = random_rhs(n, 42);
+    let x = sparse_solve(&mut lu, &values, &b);
+    assert_eq!(lu.kind(), LuKind::Faer);
+    let x_ref = dense_solve(&pattern, &values, &b);
+    assert!(relative_difference(&x, &x_ref) < 1e-10);
+    assert!(relative_residual(&pattern, &values, &x, &b) < RESIDUAL_TOL);
+    let s = lu.stats();
+    assert_eq!((s.symbolic_analyses, s.band_fallbacks), (2, 1));
+
+    let x = sparse_solve(&mut lu, &good, &b);
+    assert_eq!(lu.kind(), LuKind::Banded);
+    assert!(relative_residual(&pattern, &good, &x, &b) < RESIDUAL_TOL);
+    // A second indefinite matrix reuses faer's analysis.
+    sparse_solve(&mut lu, &values, &b);
+    let s = lu.stats();
+    assert_eq!(s.symbolic_analyses, 2);
+    assert_eq!(s.band_fallbacks, 2);
+    assert_eq!(s.numeric_factorizations, 3);
+}
+
+/// Singular matrices on the band path's pattern still give Err(SingularMatrix) (exact
+/// variant) through the fallback: a zero column in the core, a zero border column, and
+/// a border row equal to a core row.
+#[test]
+fn singular_matrix_on_band_pattern_is_singular() {
+    let n = 500;
+    let pattern = banded_arrow_pattern(n, 8);
+    let mut lu = SparseLu::new(&pattern).unwrap();
+    let good = random_values(&pattern, 51, Some(1.0));
+    for zero_col in [0usize, 17, n - 1, n / 2] {
+        let mut values = good.clone();
+        values[pattern.col_ptr()[zero_col]..pattern.col_ptr()[zero_col + 1]].fill(0.0);
+        let r = lu.factorize(&values);
+        assert!(is_singular(r.clone()), "column {zero_col}: {r:?}");
+        assert!(!lu.is_factorized());
+        assert!(is_singular(lu.solve_in_place(&mut vec![1.0; n])));
+    }
+    lu.factorize(&good).unwrap();
+    assert_eq!(lu.kind(), LuKind::Banded);
+}
+
+/// Many factorizations on the band path: one analysis, no fallback, no allocation
+/// (exact counts), every solve with residual < RESIDUAL_TOL.
+#[test]
+fn band_path_reuses_analysis_and_does_not_allocate() {
+    let wire = TrolleyWireParams::default().build().unwrap();
+    let len = wire.model.n_dofs();
+    let (pattern, values) = coupled_system(wire.model, 0, len);
+    let n = pattern.n();
+    let mut lu = SparseLu::new(&pattern).unwrap();
+    let b = random_rhs(n, 61);
+    let mut x = b.clone();
+    let mut scaled = values.clone();
+    let before = allocations();
+    for k in 0..30 {
+        let f = 1.0 + 0.01 * k as f64;
+        for (s, v) in scaled.iter_mut().zip(&values) {
+            *s = f * v;
+        }
+        lu.factorize(&scaled).unwrap();
+        x.copy_from_slice(&b);
+        lu.solve_in_place(&mut x).unwrap();
+    }
+    let during = allocations() - before;
+    assert_eq!(during, 0, "band factorize/solve allocated {during} times");
+    assert!(relative_residual(&pattern, &scaled, &x, &b) < RESIDUAL_TOL);
+    assert_eq!(lu.kind(), LuKind::Banded);
+    assert_eq!(
+        lu.stats(),
+        LuStats {
+            symbolic_analyses: 1,
+            numeric_factorizations: 30,
+            solves: 30,
+            band_fallbacks: 0
+        }
+    );
+}
+
+// ---------------------------------------------------------------------------
 // Timing (printed, not asserted): run with `--nocapture` to see it.
 // ---------------------------------------------------------------------------
 
@@ -503,7 +851,12 @@ fn sparse_lu_is_send() {
 /// Correctness reference: relative residual < 1e-12 (as above).
 #[test]
 fn timing_banded_arrow() {
-    for n in [1600usize, 20_000] {
+    for (n, faer) in [
+        (1600usize, false),
+        (1600, true),
+        (20_000, false),
+        (20_000, true),
+    ] {
         let pattern = banded_arrow_pattern(n, 8);
         let value_sets: Vec<Vec<f64>> = (0..10)
             .map(|k| random_values(&pattern, 50 + k, Some(1.0)))
@@ -511,7 +864,11 @@ fn timing_banded_arrow() {
         let b = random_rhs(n, 60);
 
         let t = Instant::now();
-        let mut lu = SparseLu::new(&pattern).unwrap();
+        let mut lu = if faer {
+            SparseLu::new_faer(&pattern).unwrap()
+        } else {
+            SparseLu::new(&pattern).unwrap()
+        };
         let t_new = t.elapsed();
 
         lu.factorize(&value_sets[0]).unwrap(); // warm-up (allocates the factors)
@@ -533,8 +890,9 @@ fn timing_banded_arrow() {
         let res = relative_residual(&pattern, value_sets.last().unwrap(), &x, &b);
         assert!(res < 1e-12, "n = {n}: relative residual {res:e}");
         println!(
-            "sparse LU n = {n}: nnz(A) = {}, nnz(L+U) = {}, new (symbolic) {:.3} ms, \
+            "sparse LU ({:?}) n = {n}: nnz(A) = {}, nnz(L+U) = {}, new (symbolic) {:.3} ms, \
              factorize {:.3} ms, solve {:.1} µs, residual {res:.1e}",
+            lu.kind(),
             pattern.nnz(),
             lu.factor_nnz(),
             t_new.as_secs_f64() * 1e3,

@@ -1,0 +1,768 @@
+//! Bordered banded LU: a band matrix plus a few dense rows and columns, factorized by a
+//! band LU without pivoting and a Schur complement for the border.
+//!
+//! # The structure it exploits
+//!
+//! The iteration matrices of the simulator are finite-element matrices of wires: with the
+//! natural node ordering an ANCF element couples the 4 coordinates of node `i` with those of
+//! node `i + 1`, so a single wire is a band of half-bandwidth 7. On top of that every
+//! pantograph mass has a row and a column coupling it to *every* contact-wire coordinate
+//! (the contact point moves along the wire, and the pattern is fixed), a dense "arrow". A
+//! general sparse LU handles the arrow well but pays for its generality on every
+//! factorization and solve (index arrays, depth-first reaches, scattered memory access);
+//! here the whole structure is known after one analysis and the numeric work is dense
+//! kernels on contiguous storage.
+//!
+//! With the core `A` (band), border columns `B`, border rows `C` and corner `D`,
+//!
+//! ```text
+//! [ A  B ] [x]   [r]          S = D − C·A⁻¹·B        (nb × nb Schur complement)
+//! [ C  D ] [z] = [s]    ⇒     z = S⁻¹ (s − C·A⁻¹ r),  x = A⁻¹ r − (A⁻¹B)·z
+//! ```
+//!
+//! # Analysis ([`BandedLu::analyze`], once per pattern)
+//!
+//! 1. The graph of the pattern is symmetrized (an entry `(i, j)` makes `i` and `j`
+//!    neighbours whichever triangle it is in), so an unsymmetric pattern is handled
+//!    correctly, merely with a possibly wider band.
+//! 2. **Border.** A vertex is *dense* when its degree exceeds
+//!    `max(`[`MIN_DENSE_DEGREE`]` = 64, n / 16)`. A wire coordinate has fewer than 40
+//!    neighbours whatever the model (an element gives 7 + 4, a dropper or holder link adds a
+//!    16-coordinate block), while a pantograph coordinate has as many as the contact wire
+//!    has coordinates (hundreds to tens of thousands). The absolute floor keeps small
+//!    finite-element matrices entirely in the band; the `n / 16` part keeps the border to
+//!    vertices whose elimination inside the band would widen it by a large fraction of `n`.
+//!    More than [`MAX_BORDER`] dense vertices means the matrix is not of the bordered-band
+//!    kind (the corner and the `A⁻¹B` solves would dominate), so the band path is declined.
+//! 3. **Ordering of the core.** Reverse Cuthill–McKee, implemented here: for each connected
+//!    component a pseudo-peripheral start vertex is found (George–Liu: repeat a
+//!    breadth-first search from a minimum-degree vertex of the last level while the
+//!    eccentricity grows), vertices are numbered level by level with the neighbours of each
+//!    vertex taken in increasing degree, and the whole numbering is reversed. Components
+//!    follow one another. RCM is what makes a catenary banded: its two wires are numbered
+//!    one after the other, so the droppers couple coordinates `~n/2` apart, and RCM
+//!    interleaves the wires. The natural order of the core is kept instead when its band
+//!    is not wider (a single wire is already optimal in the natural order).
+//! 4. **Profitability.** The band path is taken when the half-bandwidths are at most
+//!    [`MAX_BANDWIDTH`] and the band storage `n_core·(kl + ku + 1)` is at most
+//!    [`MAX_STORAGE_RATIO`]` = 10` times `nnz(A)`. A sparse LU with a fill-reducing ordering
+//!    typically needs a small multiple of `nnz(A)` for its factors; when the band would
+//!    store (and compute on) more than ten times that, the zeros inside the band cost more
+//!    than the sparse bookkeeping saves (2-D or 3-D meshes, long-range couplings).
+//! 5. **Value map.** For every position of the pattern's values array the slot in the
+//!    band, border or corner storage is precomputed, together with the two entries of the
+//!    per-row scale array it contributes to, so that loading values is a single pass.
+//!
+//! # Numeric factorization ([`BandedLu::factorize`])
+//!
+//! The core is factorized without pivoting (pivoting would widen the upper band by `kl`)
+//! as `A = L·D·Û`, `L` unit lower, `Û` unit upper, stored in place in LAPACK-style band
+//! storage (column `j` holds rows `j − ku ..= j + kl` contiguously, so every inner loop is a
+//! contiguous axpy that auto-vectorizes). Step `k` scales row `k` of `U` by `1/d_k`, applies
+//! the rank-1 update to the `kl × ku` trailing block column by column, and scales column `k`
+//! of `L`. Keeping both triangles unit diagonal makes the dependency chain of the
+//! triangular solves one fused multiply-add per row; the `1/d` scaling is a separate,
+//! vectorized pass between them.
+//!
+//! Without pivoting the factorization is only accepted when it is safe:
+//!
+//! * every pivot must satisfy `|d_k| > `[`PIVOT_TOL`]` · s_k`, with `s_k` the largest
+//!   absolute entry of row `k` or column `k` of the core (a zero or tiny pivot relative
+//!   to its own row and column means breakdown, or an indefinite matrix that needs row
+//!   exchanges). `1e-10` is far below the pivot ratios of the mass-dominated dynamic
+//!   matrices (order 0.1–1) and of positive definite stiffness matrices, and far above
+//!   round-off (`1e-16`): an exactly singular core gives pivots of order `1e-16 · s_k`;
+//! * the growth factor `max |finalized entry of L·D or U| / max |A_core|` must stay below
+//!   [`MAX_GROWTH`]` = 1e6`. The backward error of LU without pivoting is bounded by a
+//!   small multiple of `ε·‖|L||U|‖`, so a bounded growth keeps it near `1e-10` at worst;
+//!   for diagonally dominant or positive definite matrices the growth is `≤ 1`–`2`;
+//! * every factor entry must be finite.
+//!
+//! Otherwise [`BandedLu::factorize`] returns a [`BandFailure`] and the caller
+//! (`SparseLu`) factorizes with faer's pivoting LU instead.
+//!
+//! The border is then eliminated: `X = A⁻¹B` by `nb` band solves (leading zeros of each
+//! column of `B` are skipped: the contact-force Jacobian is nonzero only at the contact
+//! element although the pattern is dense), `S = D − C·X` by dot products, and `S` is
+//! factorized by a dense LU with partial pivoting. A (numerically) singular `S` is also
+//! reported as a [`BandFailure`].
+//!
+//! # Solve ([`BandedLu::solve_in_place`])
+//!
+//! The right-hand side is gathered into the permuted order, `y = A⁻¹ r` (unit-lower
+//! forward substitution, diagonal scaling, unit-upper back substitution), `z = S⁻¹(s − C·y)`,
+//! `x = y − X·z`, and the result scattered back. Nothing allocates: every buffer is sized
+//! in [`BandedLu::analyze`].
+
+use crate::sparse::SparsityPattern;
+
+/// Absolute floor of the degree above which a vertex goes to the border.
+pub const MIN_DENSE_DEGREE: usize = 64;
+/// Largest number of border (dense) rows/columns for which the band path is used.
+pub const MAX_BORDER: usize = 32;
+/// Largest lower or upper half-bandwidth of the ordered core for the band path.
+pub const MAX_BANDWIDTH: usize = 200;
+/// Largest ratio of band storage `n_core·(kl + ku + 1)` to the pattern's `nnz`.
+pub const MAX_STORAGE_RATIO: usize = 10;
+/// Relative pivot tolerance of the unpivoted band factorization.
+pub const PIVOT_TOL: f64 = 1e-10;
+/// Largest accepted growth factor of the unpivoted band factorization.
+pub const MAX_GROWTH: f64 = 1e6;
+
+/// Shape of an analysed bordered band matrix.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct BandInfo {
+    /// Matrix dimension.
+    pub n: usize,
+    /// Rows/columns in the band (core).
+    pub n_core: usize,
+    /// Dense border rows/columns.
+    pub n_border: usize,
+    /// Lower half-bandwidth of the ordered core.
+    pub lower: usize,
+    /// Upper half-bandwidth of the ordered core.
+    pub upper: usize,
+    /// Whether the core is in reverse Cuthill–McKee order (otherwise its natural order).
+    pub rcm: bool,
+    /// Stored factor entries: band, `A⁻¹B`, `C` and the corner.
+    pub storage: usize,
+}
+
+/// Why a numeric band factorization was not accepted.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum BandFailure {
+    /// `values` has the wrong length.
+    Dimension,
+    /// A band pivot is zero, non-finite or tiny relative to its row and column.
+    SmallPivot {
+        /// Original row/column index of the pivot.
+        index: usize,
+        /// The pivot.
+        pivot: f64,
+        /// Largest absolute entry of that row or column of the core.
+        scale: f64,
+    },
+    /// The elimination grew the entries too much (or produced non-finite entries).
+    Growth {
+        /// Largest absolute factor entry over the largest absolute core entry.
+        growth: f64,
+    },
+    /// The Schur complement of the border is numerically singular.
+    SingularBorder {
+        /// Original row/column index of the border vertex.
+        index: usize,
+    },
+}
+
+/// The bordered band LU of one pattern; see the [module documentation](self).
+#[derive(Clone, Debug)]
+pub struct BandedLu {
+    n: usize,
+    /// Core size.
+    m: usize,
+    /// Border size.
+    nb: usize,
+    kl: usize,
+    ku: usize,
+    /// Leading dimension of the band storage, `kl + ku + 1`.
+    ld: usize,
+    /// New index -> original index; core first, then the border.
+    perm: Vec<usize>,
+    /// Per pattern value: `[storage slot, scale slot of its row, scale slot of its column]`;
+    /// border rows/columns use the dummy scale slot `m`.
+    map: Vec<[u32; 3]>,
+    /// `[band (m·ld) | B, then X = A⁻¹B (m × nb, column-major) | C (nb × m, row-major) |
+    /// D, then LU of S (nb × nb, column-major)]`.
+    store: Vec<f64>,
+    /// Reciprocal band pivots.
+    dinv: Vec<f64>,
+    /// Largest |entry| of each core row or column (+ one dummy slot).
+    scale: Vec<f64>,
+    /// Row interchanges of the LU of `S`.
+    schur_piv: Vec<usize>,
+    /// First row of each column of `B` holding a nonzero.
+    first_nz: Vec<usize>,
+    /// Permuted right-hand side / solution.
+    work: Vec<f64>,
+    rcm: bool,
+}
+
+/// `vec![0.0; len]` that reports allocation failure instead of aborting.
+fn zeros(len: usize) -> Option<Vec<f64>> {
+    let mut v = Vec::new();
+    v.try_reserve_exact(len).ok()?;
+    v.resize(len, 0.0);
+    Some(v)
+}
+
+/// Symmetrized adjacency (CSR) of the pattern's graph, diagonal excluded, each list
+/// sorted and without duplicates.
+fn symmetric_adjacency(pattern: &SparsityPattern) -> (Vec<usize>, Vec<usize>) {
+    let n = pattern.n();
+    let col_ptr = pattern.col_ptr();
+    let row_idx = pattern.row_idx();
+    let mut count = vec![0usize; n];
+    for j in 0..n {
+        for &i in &row_idx[col_ptr[j]..col_ptr[j + 1]] {
+            if i != j {
+                count[i] += 1;
+                count[j] += 1;
+            }
+        }
+    }
+    let mut start = Vec::with_capacity(n + 1);
+    start.push(0usize);
+    for &c in &count {
+        let last = start[start.len() - 1];
+        start.push(last + c);
+    }
+    let mut adj = vec![0usize; start[n]];
+    let mut next: Vec<usize> = start[..n].to_vec();
+    for j in 0..n {
+        for &i in &row_idx[col_ptr[j]..col_ptr[j + 1]] {
+            if i != j {
+                adj[next[i]] = j;
+                next[i] += 1;
+                adj[next[j]] = i;
+                next[j] += 1;
+            }
+        }
+    }
+    let mut ptr = Vec::with_capacity(n + 1);
+    ptr.push(0usize);
+    let mut write = 0usize;
+    for v in 0..n {
+        let (lo, hi) = (start[v], start[v + 1]);
+        adj[lo..hi].sort_unstable();
+        let mut last = usize::MAX;
+        for read in lo..hi {
+            let w = adj[read];
+            if w != last {
+                adj[write] = w;
+                write += 1;
+                last = w;
+            }
+        }
+        ptr.push(write);
+    }
+    adj.truncate(write);
+    (ptr, adj)
+}
+
+/// Breadth-first search from `root` over the graph `(ptr, adj)`; the visited vertices are
+/// left in `buf` in level order. Returns the number of levels and the start of the last
+/// level in `buf`. `mark[v] == stamp` flags visited vertices.
+fn bfs(
+    root: usize,
+    ptr: &[usize],
+    adj: &[usize],
+    mark: &mut [usize],
+    stamp: usize,
+    buf: &mut Vec<usize>,
+) -> (usize, usize) {
+    buf.clear();
+    buf.push(root);
+    mark[root] = stamp;
+    let mut level_start = 0;
+    let mut levels = 0;
+    loop {
+        let level_end = buf.len();
+        levels += 1;
+        for idx in level_start..level_end {
+            let v = buf[idx];
+            for &w in &adj[ptr[v]..ptr[v + 1]] {
+                if mark[w] != stamp {
+                    mark[w] = stamp;
+                    buf.push(w);
+                }
+            }
+        }
+        if buf.len() == level_end {
+            return (levels, level_start);
+        }
+        level_start = level_end;
+    }
+}
+
+/// Reverse Cuthill–McKee ordering of the graph `(ptr, adj)`: `order[new] = old`.
+fn reverse_cuthill_mckee(ptr: &[usize], adj: &[usize]) -> Vec<usize> {
+    let m = ptr.len() - 1;
+    let degree = |v: usize| ptr[v + 1] - ptr[v];
+    let min_degree = |vs: &[usize]| vs.iter().copied().min_by_key(|&v| (degree(v), v));
+    let mut order = Vec::with_capacity(m);
+    let mut placed = vec![false; m];
+    let mut mark = vec![usize::MAX; m];
+    let mut stamp = 0usize;
+    let mut buf = Vec::with_capacity(m);
+    for seed in 0..m {
+        if placed[seed] {
+            continue;
+        }
+        // Pseudo-peripheral start vertex of the component of `seed` (George–Liu).
+        bfs(seed, ptr, adj, &mut mark, stamp, &mut buf);
+        stamp += 1;
+        let mut root = min_degree(&buf).unwrap_or(seed);
+        let (mut eccentricity, mut last) = bfs(root, ptr, adj, &mut mark, stamp, &mut buf);
+        stamp += 1;
+        for _ in 0..16 {
+            let Some(candidate) = min_degree(&buf[last..]) else {
+                break;
+            };
+            let (e, l) = bfs(candidate, ptr, adj, &mut mark, stamp, &mut buf);
+            stamp += 1;
+            if e > eccentricity {
+                root = candidate;
+                eccentricity = e;
+                last = l;
+            } else {
+                break;
+            }
+        }
+        // Cuthill–McKee numbering of the component, neighbours by increasing degree.
+        let mut head = order.len();
+        order.push(root);
+        placed[root] = true;
+        while head < order.len() {
+            let v = order[head];
+            head += 1;
+            let first_new = order.len();
+            for &w in &adj[ptr[v]..ptr[v + 1]] {
+                if !placed[w] {
+                    placed[w] = true;
+                    order.push(w);
+                }
+            }
+            order[first_new..].sort_unstable_by_key(|&w| (degree(w), w));
+        }
+    }
+    order.reverse();
+    order
+}
+
+/// Lower and upper half-bandwidths of the core entries of the pattern under the map
+/// `pos[original] = new core index` (`usize::MAX` for border vertices).
+fn bandwidths(pattern: &SparsityPattern, pos: &[usize]) -> (usize, usize) {
+    let (mut kl, mut ku) = (0usize, 0usize);
+    let col_ptr = pattern.col_ptr();
+    let row_idx = pattern.row_idx();
+    for (j, &jn) in pos.iter().enumerate() {
+        if jn == usize::MAX {
+            continue;
+        }
+        for &i in &row_idx[col_ptr[j]..col_ptr[j + 1]] {
+            let inew = pos[i];
+            if inew == usize::MAX {
+                continue;
+            }
+            if inew > jn {
+                kl = kl.max(inew - jn);
+            } else {
+                ku = ku.max(jn - inew);
+            }
+        }
+    }
+    (kl, ku)
+}
+
+/// Largest absolute value of a slice (0 for an empty one).
+fn max_abs(v: &[f64]) -> f64 {
+    v.iter().fold(0.0f64, |m, x| m.max(x.abs()))
+}
+
+/// `Σ a_i b_i` with four independent accumulators (vectorizable, short dependency chain).
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut acc = [0.0f64; 4];
+    let mut ca = a.chunks_exact(4);
+    let mut cb = b.chunks_exact(4);
+    for (x, y) in (&mut ca).zip(&mut cb) {
+        for k in 0..4 {
+            acc[k] += x[k] * y[k];
+        }
+    }
+    let mut tail = 0.0;
+    for (x, y) in ca.remainder().iter().zip(cb.remainder()) {
+        tail += x * y;
+    }
+    (acc[0] + acc[2]) + (acc[1] + acc[3]) + tail
+}
+
+/// `y -= alpha · x`.
+fn axpy_sub(y: &mut [f64], alpha: f64, x: &[f64]) {
+    for (t, &v) in y.iter_mut().zip(x) {
+        *t -= alpha * v;
+    }
+}
+
+/// Solves `A y = y` in place with the factors `L·D·Û` in band storage, skipping the
+/// first `start` entries of `y`, which must be zero.
+#[allow(clippy::too_many_arguments)]
+fn band_solve(
+    m: usize,
+    kl: usize,
+    ku: usize,
+    ld: usize,
+    band: &[f64],
+    dinv: &[f64],
+    y: &mut [f64],
+    start: usize,
+) {
+    let y = &mut y[..m];
+    // Forward substitution with unit L: column-oriented (axpy) so that the only
+    // dependency from step j to step j + 1 is one multiply-add on y[j + 1].
+    for j in start..m {
+        let nl = kl.min(m - 1 - j);
+        let (head, tail) = y.split_at_mut(j + 1);
+        let yj = head[j];
+        let col = &band[j * ld + ku + 1..j * ld + ku + 1 + nl];
+        axpy_sub(&mut tail[..nl], yj, col);
+    }
+    for (v, &d) in y.iter_mut().zip(dinv).skip(start) {
+        *v *= d;
+    }
+    // Back substitution with unit Û, column-oriented.
+    for j in (0..m).rev() {
+        let nu = ku.min(j);
+        let (head, tail) = y.split_at_mut(j);
+        let xj = tail[0];
+        let col = &band[j * ld + ku - nu..j * ld + ku];
+        axpy_sub(&mut head[j - nu..], xj, col);
+    }
+}
+
+impl BandedLu {
+    /// Analyses `pattern` (border selection, RCM, bandwidth, value map; see the module
+    /// documentation) and allocates every buffer. Returns `None` when the matrix is not of
+    /// the bordered-band kind, or when the buffers cannot be allocated; the caller then
+    /// uses a general sparse LU.
+    pub fn analyze(pattern: &SparsityPattern) -> Option<Self> {
+        let n = pattern.n();
+        if n == 0 || u32::try_from(n).is_err() {
+            return None;
+        }
+        let (ptr, adj) = symmetric_adjacency(pattern);
+        let threshold = MIN_DENSE_DEGREE.max(n / 16);
+        let border: Vec<usize> = (0..n)
+            .filter(|&v| ptr[v + 1] - ptr[v] > threshold)
+            .collect();
+        let nb = border.len();
+        if nb > MAX_BORDER {
+            return None;
+        }
+        let m = n - nb;
+
+        // Core numbering in natural order, and the core graph.
+        let mut core_id = vec![usize::MAX; n];
+        let mut core_vertices = Vec::with_capacity(m);
+        for v in 0..n {
+            if ptr[v + 1] - ptr[v] <= threshold {
+                core_id[v] = core_vertices.len();
+                core_vertices.push(v);
+            }
+        }
+        let mut cptr = Vec::with_capacity(m + 1);
+        cptr.push(0usize);
+        let mut cadj = Vec::with_capacity(adj.len());
+        for &v in &core_vertices {
+            cadj.extend(
+                adj[ptr[v]..ptr[v + 1]]
+                    .iter()
+                    .map(|&w| core_id[w])
+                    .filter(|&c| c != usize::MAX),
+            );
+            cptr.push(cadj.len());
+        }
+
+        // RCM order versus natural order of the core: keep the narrower band.
+        let natural = bandwidths(pattern, &core_id);
+        let order = reverse_cuthill_mckee(&cptr, &cadj);
+        let mut rcm_pos = vec![usize::MAX; n];
+        for (new, &c) in order.iter().enumerate() {
+            rcm_pos[core_vertices[c]] = new;
+        }
+        let by_rcm = bandwidths(pattern, &rcm_pos);
+        let rcm = by_rcm.0 + by_rcm.1 < natural.0 + natural.1;
+        let ((kl, ku), mut pos) = if rcm {
+            (by_rcm, rcm_pos)
+        } else {
+            (natural, core_id)
+        };
+
+        // Profitability.
+        let ld = kl + ku + 1;
+        let band_len = m.checked_mul(ld)?;
+        if kl.max(ku) > MAX_BANDWIDTH || band_len > MAX_STORAGE_RATIO.checked_mul(pattern.nnz())? {
+            return None;
+        }
+        let border_len = m.checked_mul(nb)?;
+        let total = band_len
+            .checked_add(border_len.checked_mul(2)?)?
+            .checked_add(nb * nb)?;
+        if u32::try_from(total).is_err() {
+            return None;
+        }
+
+        // Full permutation: core, then border.
+        for (k, &v) in border.iter().enumerate() {
+            pos[v] = m + k;
+        }
+        let mut perm = vec![0usize; n];
+        for (v, &p) in pos.iter().enumerate() {
+            perm[p] = v;
+        }
+
+        // Value map.
+        let off_b = band_len;
+        let off_c = off_b + border_len;
+        let off_d = off_c + border_len;
+        let col_ptr = pattern.col_ptr();
+        let row_idx = pattern.row_idx();
+        let mut map = Vec::new();
+        map.try_reserve_exact(pattern.nnz()).ok()?;
+        for j in 0..n {
+            let jn = pos[j];
+            for &i in &row_idx[col_ptr[j]..col_ptr[j + 1]] {
+                let inew = pos[i];
+                let slot = match (inew < m, jn < m) {
+                    (true, true) => jn * ld + ku + inew - jn,
+                    (true, false) => off_b + (jn - m) * m + inew,
+                    (false, true) => off_c + (inew - m) * m + jn,
+                    (false, false) => off_d + (jn - m) * nb + (inew - m),
+                };
+                // Border rows/columns feed the dummy scale slot m. All fit in u32
+                // (checked above: slot < total, indices <= n).
+                let si = inew.min(m);
+                let sj = jn.min(m);
+                map.push([slot as u32, si as u32, sj as u32]);
+            }
+        }
+
+        Some(Self {
+            n,
+            m,
+            nb,
+            kl,
+            ku,
+            ld,
+            perm,
+            map,
+            store: zeros(total)?,
+            dinv: zeros(m)?,
+            scale: zeros(m + 1)?,
+            schur_piv: vec![0; nb],
+            first_nz: vec![0; nb],
+            work: zeros(n)?,
+            rcm,
+        })
+    }
+
+    /// Shape of the analysed matrix.
+    pub fn info(&self) -> BandInfo {
+        BandInfo {
+            n: self.n,
+            n_core: self.m,
+            n_border: self.nb,
+            lower: self.kl,
+            upper: self.ku,
+            rcm: self.rcm,
+            storage: self.store.len(),
+        }
+    }
+
+    /// Matrix dimension.
+    pub fn n(&self) -> usize {
+        self.n
+    }
+
+    /// Numeric factorization of the matrix with the analysed pattern and `values` (in the
+    /// pattern's order, all finite: the caller checks). No allocation.
+    ///
+    /// # Errors
+    /// A [`BandFailure`] when the unpivoted factorization is not safe for these values
+    /// (see the module documentation); the factors are then unusable.
+    pub fn factorize(&mut self, values: &[f64]) -> Result<(), BandFailure> {
+        if values.len() != self.map.len() {
+            return Err(BandFailure::Dimension);
+        }
+        let (m, nb, kl, ku, ld) = (self.m, self.nb, self.kl, self.ku, self.ld);
+
+        // Load: one pass over the values, no searching.
+        self.store.fill(0.0);
+        self.scale.fill(0.0);
+        {
+            let store = &mut self.store[..];
+            let scale = &mut self.scale[..];
+            for (e, &v) in self.map.iter().zip(values) {
+                store[e[0] as usize] = v;
+                let a = v.abs();
+                let si = &mut scale[e[1] as usize];
+                if a > *si {
+                    *si = a;
+                }
+                let sj = &mut scale[e[2] as usize];
+                if a > *sj {
+                    *sj = a;
+                }
+            }
+        }
+
+        let (band, rest) = self.store.split_at_mut(m * ld);
+        let (xb, rest) = rest.split_at_mut(m * nb);
+        let (c, s) = rest.split_at_mut(m * nb);
+
+        // Band factorization A = L·D·Û without pivoting (right-looking, column storage).
+        let scale = &self.scale[..m];
+        let a_max = max_abs(scale);
+        let mut g_max = 0.0f64;
+        let mut sum = 0.0f64;
+        for k in 0..m {
+            let nl = kl.min(m - 1 - k);
+            let nu = ku.min(m - 1 - k);
+            let (left, right) = band.split_at_mut((k + 1) * ld);
+            let colk = &mut left[k * ld..];
+            let pivot = colk[ku];
+            if !(pivot.abs() > PIVOT_TOL * scale[k]) || !pivot.is_finite() {
+                return Err(BandFailure::SmallPivot {
+                    index: self.perm[k],
+                    pivot,
+                    scale: scale[k],
+                });
+            }
+            let d = 1.0 / pivot;
+            self.dinv[k] = d;
+            let lcol = &mut colk[ku + 1..ku + 1 + nl];
+            let mut g = pivot.abs();
+            for &l in lcol.iter() {
+                g = g.max(l.abs());
+                sum += l.abs();
+            }
+            for jj in 1..=nu {
+                let colj = &mut right[(jj - 1) * ld..jj * ld];
+                let off = ku - jj;
+                let u = colj[off];
+                g = g.max(u.abs());
+                sum += u.abs();
+                if u != 0.0 {
+                    let uh = u * d;
+                    colj[off] = uh;
+                    axpy_sub(&mut colj[off + 1..off + 1 + nl], uh, lcol);
+                }
+            }
+            for l in lcol.iter_mut() {
+                *l *= d;
+            }
+            g_max = g_max.max(g);
+        }
+        if !sum.is_finite() || !g_max.is_finite() || g_max > MAX_GROWTH * a_max {
+            return Err(BandFailure::Growth {
+                growth: if a_max > 0.0 {
+                    g_max / a_max
+                } else {
+                    f64::INFINITY
+                },
+            });
+        }
+
+        // Border: X = A⁻¹B, S = D − C·X, dense LU of S with partial pivoting.
+        for b in 0..nb {
+            let col = &mut xb[b * m..(b + 1) * m];
+            let start = col.iter().position(|&v| v != 0.0).unwrap_or(m);
+            self.first_nz[b] = start;
+            if start < m {
+                band_solve(m, kl, ku, ld, band, &self.dinv, col, start);
+            }
+        }
+        for b in 0..nb {
+            let xcol = &xb[b * m..(b + 1) * m];
+            for a in 0..nb {
+                s[b * nb + a] -= dot(&c[a * m..(a + 1) * m], xcol);
+            }
+        }
+        let s_max = max_abs(s);
+        for k in 0..nb {
+            // Pivot: largest |S[i, k]|, i >= k.
+            let mut p = k;
+            let mut best = s[k * nb + k].abs();
+            for i in k + 1..nb {
+                let v = s[k * nb + i].abs();
+                if v > best {
+                    best = v;
+                    p = i;
+                }
+            }
+            self.schur_piv[k] = p;
+            if !(best > f64::EPSILON * s_max) || !best.is_finite() {
+                return Err(BandFailure::SingularBorder {
+                    index: self.perm[m + k],
+                });
+            }
+            if p != k {
+                for j in 0..nb {
+                    s.swap(j * nb + k, j * nb + p);
+                }
+            }
+            let d = 1.0 / s[k * nb + k];
+            for i in k + 1..nb {
+                s[k * nb + i] *= d;
+            }
+            for j in k + 1..nb {
+                let u = s[j * nb + k];
+                if u != 0.0 {
+                    for i in k + 1..nb {
+                        s[j * nb + i] -= s[k * nb + i] * u;
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Solves `A x = rhs` in place with the last successful factorization. `rhs` must have
+    /// length `n` (otherwise nothing is done). No allocation.
+    pub fn solve_in_place(&mut self, rhs: &mut [f64]) {
+        if rhs.len() != self.n {
+            return;
+        }
+        let (m, nb, kl, ku, ld) = (self.m, self.nb, self.kl, self.ku, self.ld);
+        let w = &mut self.work[..];
+        for (t, &p) in w.iter_mut().zip(&self.perm) {
+            *t = rhs[p];
+        }
+        let (band, rest) = self.store.split_at(m * ld);
+        let (x, rest) = rest.split_at(m * nb);
+        let (c, s) = rest.split_at(m * nb);
+        let (y, z) = w.split_at_mut(m);
+        band_solve(m, kl, ku, ld, band, &self.dinv, y, 0);
+        if nb > 0 {
+            for (a, za) in z.iter_mut().enumerate() {
+                *za -= dot(&c[a * m..(a + 1) * m], y);
+            }
+            // z = S⁻¹ z with the pivoted dense LU.
+            for k in 0..nb {
+                z.swap(k, self.schur_piv[k]);
+            }
+            for k in 0..nb {
+                let zk = z[k];
+                for i in k + 1..nb {
+                    z[i] -= s[k * nb + i] * zk;
+                }
+            }
+            for k in (0..nb).rev() {
+                z[k] /= s[k * nb + k];
+                let zk = z[k];
+                for i in 0..k {
+                    z[i] -= s[k * nb + i] * zk;
+                }
+            }
+            for (b, &zb) in z.iter().enumerate() {
+                if zb != 0.0 && self.first_nz[b] < m {
+                    axpy_sub(y, zb, &x[b * m..(b + 1) * m]);
+                }
+            }
+        }
+        for (&t, &p) in w.iter().zip(&self.perm) {
+            rhs[p] = t;
+        }
+    }
+}
