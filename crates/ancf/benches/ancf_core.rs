@@ -5,6 +5,12 @@
 //!
 //! `cargo bench -p ancf --bench ancf_core`
 //!
+//! The group `lu_band_vs_faer` compares the two paths of `SparseLu` (the bordered banded
+//! LU and faer's pivoting simplicial LU, forced with `SparseLu::new_faer`) on the paper-case
+//! coupled pattern: the wire plus 3 pantograph DOFs coupled to every wire coordinate
+//! (n = 1607), as built by `panto::coupled`:
+//! `cargo bench -p ancf --bench ancf_core -- lu_band_vs_faer`.
+//!
 //! After the benchmarks a short report (on stderr) shows that the symbolic LU analysis is
 //! done once and reused by every numeric factorization, and compares the time of
 //! `SparseLu::new` (symbolic analysis) with one `SparseLu::factorize` (numeric only).
@@ -13,7 +19,7 @@ use std::hint::black_box;
 use std::time::{Duration, Instant};
 
 use ancf::element::{Mat8, Vec8};
-use ancf::sparse::LuStats;
+use ancf::sparse::{LuKind, LuStats};
 use ancf::{
     solve_static, CableElement, DynamicSettings, DynamicSystem, GeneralizedAlpha, SolverStats,
     SparseLu, SparsityPattern, StaticSettings, TrolleyWireParams, WireSystem,
@@ -237,6 +243,98 @@ fn bench_lu(c: &mut Criterion, fx: &Fixture) -> LuStats {
     lu.stats()
 }
 
+/// The paper-case coupled iteration matrix: the wire's iteration matrix plus 3 pantograph
+/// masses (5, 10, 15 kg; springs 1e4 N/m) whose rows and columns couple to every wire
+/// coordinate (the pattern of `panto::coupled`), with a contact stiffness 5e4 N/m on the
+/// vertical coordinates of one element at mid-span.
+fn coupled_fixture(fx: &Fixture) -> (SparsityPattern, Vec<f64>, Vec<f64>) {
+    let wp = fx.system.pattern();
+    let nw = wp.n();
+    let np = 3;
+    let mut entries = Vec::with_capacity(wp.nnz() + 2 * np * nw + np * np);
+    for j in 0..nw {
+        for k in wp.col_ptr()[j]..wp.col_ptr()[j + 1] {
+            entries.push((wp.row_idx()[k], j));
+        }
+    }
+    for a in 0..np {
+        for b in 0..np {
+            entries.push((nw + a, nw + b));
+        }
+        for j in 0..nw {
+            entries.push((nw + a, j));
+            entries.push((j, nw + a));
+        }
+    }
+    let pattern = SparsityPattern::from_entries(nw + np, &entries).expect("pattern");
+    let at = |r: usize, c: usize| pattern.find(r, c).expect("entry in the pattern");
+    let mut values = vec![0.0; pattern.nnz()];
+    for j in 0..nw {
+        for k in wp.col_ptr()[j]..wp.col_ptr()[j + 1] {
+            values[at(wp.row_idx()[k], j)] = fx.iteration_matrix[k];
+        }
+    }
+    let (beta_p, _) = iteration_coefficients(&fx.settings);
+    for (a, m) in [5.0, 10.0, 15.0].into_iter().enumerate() {
+        values[at(nw + a, nw + a)] = beta_p * m + 2.0e4;
+        if a + 1 < np {
+            values[at(nw + a, nw + a + 1)] = -1.0e4;
+            values[at(nw + a + 1, nw + a)] = -1.0e4;
+        }
+    }
+    let first = 4 * (nw / 8);
+    let g = [0.0, 0.5, 0.0, 0.06, 0.0, 0.5, 0.0, -0.06];
+    let kc = 5.0e4;
+    for (r, &gr) in g.iter().enumerate() {
+        for (c, &gc) in g.iter().enumerate() {
+            values[at(first + r, first + c)] += kc * gr * gc;
+        }
+        values[at(first + r, nw)] -= kc * gr;
+        values[at(nw, first + r)] -= kc * gr;
+    }
+    values[at(nw, nw)] += kc;
+    let mut rhs = fx.rhs.clone();
+    rhs.extend([1.0, -2.0, 0.5]);
+    (pattern, values, rhs)
+}
+
+fn bench_band_vs_faer(c: &mut Criterion, fx: &Fixture) {
+    let (pattern, values, rhs) = coupled_fixture(fx);
+    let mut band = SparseLu::new(&pattern).expect("band analysis");
+    let mut faer = SparseLu::new_faer(&pattern).expect("faer analysis");
+    band.factorize(&values).expect("band factorization");
+    faer.factorize(&values).expect("faer factorization");
+    assert_eq!(band.kind(), LuKind::Banded, "band path not taken");
+    assert_eq!(faer.kind(), LuKind::Faer);
+    let mut x = rhs.clone();
+    let mut g = c.benchmark_group("lu_band_vs_faer");
+    for (name, lu) in [("band", &mut band), ("faer", &mut faer)] {
+        g.bench_function(format!("{name}/factorize"), |b| {
+            b.iter(|| lu.factorize(black_box(&values)).expect("factorization"))
+        });
+        g.bench_function(format!("{name}/solve_in_place"), |b| {
+            b.iter(|| {
+                x.copy_from_slice(&rhs);
+                lu.solve_in_place(black_box(&mut x)).expect("solve");
+            })
+        });
+    }
+    g.bench_function("band/new", |b| {
+        b.iter(|| SparseLu::new(black_box(&pattern)).expect("band analysis"))
+    });
+    g.bench_function("faer/new", |b| {
+        b.iter(|| SparseLu::new_faer(black_box(&pattern)).expect("faer analysis"))
+    });
+    g.finish();
+    eprintln!(
+        "lu_band_vs_faer: n = {}, nnz = {}, band {:?}, faer nnz(L+U) = {}",
+        pattern.n(),
+        pattern.nnz(),
+        band.band_info(),
+        faer.factor_nnz()
+    );
+}
+
 fn bench_static(c: &mut Criterion, fx: &mut Fixture) {
     let settings = StaticSettings::default();
     let mut q = fx.q_initial.clone();
@@ -397,6 +495,7 @@ fn main() {
     bench_element(&mut c);
     bench_assembly(&mut c, &mut fx);
     let lu_stats = bench_lu(&mut c, &fx);
+    bench_band_vs_faer(&mut c, &fx);
     bench_static(&mut c, &mut fx);
     let dyn_stats = bench_dynamic(&mut c, &mut fx);
     c.final_summary();

@@ -7,26 +7,54 @@
 //!   indices are sorted within each column and the diagonal is always present, so
 //!   assembly code can look up the slot of an entry with [`SparsityPattern::find`]
 //!   once and afterwards write values straight into a flat `values` array.
-//! * [`SparseLu`] — a sparse LU factorization with partial pivoting built on faer's
-//!   simplicial (left-looking, Gilbert–Peierls) LU, designed for the Newton loop:
-//!   the pattern is fixed, each iteration writes new values in place and calls
-//!   [`SparseLu::factorize`], then [`SparseLu::solve_in_place`].
+//! * [`SparseLu`] — the LU factorization of the iteration matrices, designed for the
+//!   Newton loop: the pattern is fixed, each iteration writes new values in place and
+//!   calls [`SparseLu::factorize`], then [`SparseLu::solve_in_place`]. It has two paths:
+//!   a **bordered banded LU** ([`crate::banded`]) for the matrices of this crate, and
+//!   **faer's simplicial sparse LU with partial pivoting** for everything else and as a
+//!   fallback. [`SparseLu::kind`] tells which one holds the current factorization.
 //! * [`spmv`] — `y = A x` for a pattern and its values (residual checks, tests).
+//!
+//! # Why a bordered band
+//!
+//! The iteration matrices are a band (half-bandwidth 7 for one wire with its natural
+//! node ordering; about 20 for a catenary after reverse Cuthill–McKee interleaves
+//! messenger and contact wire) plus a few dense rows/columns: the "arrow" of each
+//! pantograph DOF coupled to every contact-wire coordinate. faer's general sparse LU
+//! handles this correctly but its per-entry bookkeeping dominates at these sizes; on the
+//! paper case (n = 1607, 3 pantograph DOFs) the profile showed ≈ 38 µs per solve (13.5 % of
+//! the run time) and 0.3–0.5 ms per numeric factorization. The band path factorizes the
+//! band without pivoting in LAPACK-style storage and eliminates the border with a Schur
+//! complement; see [`crate::banded`] for the algorithm, the thresholds and why they are
+//! safe. Measured with `cargo bench -p ancf --bench ancf_core -- lu_band_vs_faer` on the
+//! paper-case coupled pattern (2-core VM, other jobs running, so ±30 % noise): band
+//! factorization ≈ 0.25 ms vs faer ≈ 11.8 ms on the same values (faer's COLAMD order
+//! gives 350 k factor entries for this pattern and these values), solve ≈ 49 µs vs
+//! ≈ 410 µs, under a load average of 6 on 2 cores; see the report of the `band` branch for
+//! repeated, less loaded figures.
 //!
 //! # What is computed once and what is reused
 //!
-//! [`SparseLu::new`] performs the symbolic analysis exactly once: the
-//! fill-reducing COLAMD column ordering (`faer::sparse::linalg::lu::factorize_symbolic_lu`,
-//! which also builds the column elimination tree and column counts to choose between
-//! the simplicial and supernodal kernels). It also allocates every scratch buffer
-//! the numeric factorization and the solve need, sized with faer's scratch-size
-//! queries, plus the row-permutation arrays.
+//! [`SparseLu::new`] performs one analysis: the band analysis (border selection, RCM
+//! ordering, bandwidth, value-to-slot map; all buffers allocated) if the pattern is of the
+//! bordered-band kind, otherwise faer's symbolic analysis — the fill-reducing COLAMD
+//! column ordering (`faer::sparse::linalg::lu::factorize_symbolic_lu`, which also builds
+//! the column elimination tree and column counts) plus its scratch buffers.
 //!
-//! [`SparseLu::factorize`] only runs the numeric factorization on the stored
-//! ordering. Because partial pivoting chooses rows from the values, the exact
-//! nonzero structure of `L` and `U` is discovered column by column during the
-//! numeric phase (a depth-first reach, linear in the flop count); that is
-//! intrinsic to pivoted sparse LU and is not a repeated symbolic analysis.
+//! [`SparseLu::factorize`] only runs a numeric factorization. On the band path it fails
+//! over to faer when the unpivoted elimination is not safe for the values (a pivot below
+//! `1e-10` times the largest entry of its row/column, element growth above `1e6`,
+//! non-finite factors, or a singular Schur complement): this happens for indefinite
+//! matrices (e.g. a stiffness matrix alone during a static Newton solve) or singular ones,
+//! never for the mass-dominated dynamic matrices. faer's symbolic analysis is then run
+//! once, on first need, kept for later fallbacks, and counted in
+//! [`LuStats::symbolic_analyses`]; [`LuStats::band_fallbacks`] counts the fallbacks. Every
+//! factorization tries the band path first, because the fallback is usually transient.
+//!
+//! On faer's path, because partial pivoting chooses rows from the values, the exact
+//! nonzero structure of `L` and `U` is discovered column by column during the numeric
+//! phase (a depth-first reach, linear in the flop count); that is intrinsic to pivoted
+//! sparse LU and is not a repeated symbolic analysis.
 //!
 //! # Why LU and not Cholesky
 //!
@@ -35,30 +63,31 @@
 //! head to the contact-wire DOFs with a one-sided, position-dependent stiffness)
 //! and the friction/tangent terms make the Newton iteration matrix unsymmetric and
 //! possibly indefinite. Cholesky (`LLᵀ`/`LDLᵀ`) would silently use one triangle
-//! only, so an LU with partial pivoting is used.
+//! only, so an LU is used (unpivoted in the band with the safety checks above, the
+//! border and the fallback with partial pivoting).
 //!
-//! # Why the simplicial kernel
+//! # Why faer's simplicial kernel
 //!
-//! The matrices are banded (bandwidth ≈ 8) with a few dense rows/columns (the
-//! "arrow" of a pantograph DOF coupled to every contact-wire DOF). Their LU factors
-//! stay very sparse, and on this structure faer's supernodal kernel is far slower
-//! (measured for n = 1600: simplicial ≈ 1 ms per factorization, supernodal ≈ 54 ms;
-//! for n = 20 000 the supernodal kernel did not finish in minutes), so the
-//! simplicial kernel is forced. It also exposes `U`, which is needed to check the
+//! On the banded-plus-arrow structure faer's supernodal kernel is far slower than its
+//! simplicial one (measured for n = 1600: simplicial ≈ 1 ms per factorization,
+//! supernodal ≈ 54 ms; for n = 20 000 the supernodal kernel did not finish in minutes),
+//! so the simplicial kernel is forced. It also exposes `U`, which is needed to check the
 //! pivots: faer's simplicial LU reports only *structural* singularity and would
 //! otherwise divide by a zero pivot.
 //!
 //! # Allocation
 //!
-//! * [`SparseLu::solve_in_place`] does not allocate.
-//! * [`SparseLu::factorize`] uses only the preallocated scratch buffer, except for
-//!   the storage of the `L` and `U` factors themselves, which lives in private
-//!   `Vec`s inside faer's `SimplicialLu` that cannot be reserved in advance: the
-//!   first factorization allocates them, later factorizations reuse them and only
-//!   grow them if pivoting produces more fill than in any earlier factorization
-//!   (the vectors never shrink). In the Newton loop on a fixed pattern this means
-//!   no allocation after the first factorization (checked by the tests with a
-//!   counting allocator).
+//! * The band path allocates nothing in [`SparseLu::factorize`] and
+//!   [`SparseLu::solve_in_place`]: all its buffers are allocated by [`SparseLu::new`].
+//! * On faer's path [`SparseLu::solve_in_place`] does not allocate, and
+//!   [`SparseLu::factorize`] uses only the preallocated scratch buffer, except for the
+//!   storage of the `L` and `U` factors themselves, which lives in private `Vec`s inside
+//!   faer's `SimplicialLu` that cannot be reserved in advance: the first factorization
+//!   allocates them, later factorizations reuse them and only grow them if pivoting
+//!   produces more fill than in any earlier factorization (the vectors never shrink). The
+//!   first fallback from the band path also allocates faer's analysis. In the Newton loop
+//!   on a fixed pattern this means no allocation after the first factorization (checked by
+//!   the tests with a counting allocator).
 //!
 //! # Errors
 //!
