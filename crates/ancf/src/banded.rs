@@ -622,7 +622,7 @@ impl BandedLu {
             let (left, right) = band.split_at_mut((k + 1) * ld);
             let colk = &mut left[k * ld..];
             let pivot = colk[ku];
-            if !(pivot.abs() > PIVOT_TOL * scale[k]) || !pivot.is_finite() {
+            if !pivot.is_finite() || pivot.abs() <= PIVOT_TOL * scale[k] {
                 return Err(BandFailure::SmallPivot {
                     index: self.perm[k],
                     pivot,
@@ -692,7 +692,7 @@ impl BandedLu {
                 }
             }
             self.schur_piv[k] = p;
-            if !(best > f64::EPSILON * s_max) || !best.is_finite() {
+            if !best.is_finite() || best <= f64::EPSILON * s_max {
                 return Err(BandFailure::SingularBorder {
                     index: self.perm[m + k],
                 });

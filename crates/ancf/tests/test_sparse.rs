@@ -633,10 +633,13 @@ fn iteration_matrix(system: &mut WireSystem) -> Vec<f64> {
         fixed[j] = true;
     }
     for j in 0..n {
-        for k in pattern.col_ptr()[j]..pattern.col_ptr()[j + 1] {
-            let i = pattern.row_idx()[k];
+        let range = pattern.col_ptr()[j]..pattern.col_ptr()[j + 1];
+        for (&i, v) in pattern.row_idx()[range.clone()]
+            .iter()
+            .zip(&mut values[range])
+        {
             if fixed[i] || fixed[j] {
-                values[k] = if i == j { 1.0 } else { 0.0 };
+                *v = if i == j { 1.0 } else { 0.0 };
             }
         }
     }
