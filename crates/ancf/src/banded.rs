@@ -395,6 +395,15 @@ fn axpy_sub(y: &mut [f64], alpha: f64, x: &[f64]) {
     }
 }
 
+/// Entries of a triangular solve below this magnitude are set to zero. The columns of
+/// `A⁻¹B` decay exponentially away from the contact element (a wire is a chain), so
+/// without this they run into subnormal numbers, which cost ~100 cycles per operation on
+/// x86 and made the factorization and the solve several times slower. `1e-250` is far
+/// below any meaningful value of these systems (forces, displacements and stiffnesses in
+/// SI units) and far above the subnormal range (`< 2.2e-308`); the perturbation is an
+/// absolute `< 1e-250` per entry.
+const FLUSH: f64 = 1e-250;
+
 /// Solves `A y = y` in place with the factors `L·D·Û` in band storage, skipping the
 /// first `start` entries of `y`, which must be zero.
 #[allow(clippy::too_many_arguments)]
@@ -415,6 +424,10 @@ fn band_solve(
         let nl = kl.min(m - 1 - j);
         let (head, tail) = y.split_at_mut(j + 1);
         let yj = head[j];
+        if yj.abs() < FLUSH {
+            head[j] = 0.0;
+            continue;
+        }
         let col = &band[j * ld + ku + 1..j * ld + ku + 1 + nl];
         axpy_sub(&mut tail[..nl], yj, col);
     }
@@ -426,6 +439,10 @@ fn band_solve(
         let nu = ku.min(j);
         let (head, tail) = y.split_at_mut(j);
         let xj = tail[0];
+        if xj.abs() < FLUSH {
+            tail[0] = 0.0;
+            continue;
+        }
         let col = &band[j * ld + ku - nu..j * ld + ku];
         axpy_sub(&mut head[j - nu..], xj, col);
     }
