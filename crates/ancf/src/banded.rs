@@ -182,6 +182,15 @@ pub struct BandedLu {
     schur_piv: Vec<usize>,
     /// First row of each column of `B` holding a nonzero.
     first_nz: Vec<usize>,
+    /// Nonzero row range of each column of `X = A⁻¹B` (it decays away from the contact
+    /// element and is flushed to zero far from it).
+    x_range: Vec<(usize, usize)>,
+    /// Nonzero column range of each border row of `C`.
+    c_range: Vec<(usize, usize)>,
+    /// `L` by rows for the solve: row `i` holds `L(i, i−kl) … L(i, i−1)` (zero-padded).
+    lrow: Vec<f64>,
+    /// `Û` by rows for the solve: row `i` holds `Û(i, i+1) … Û(i, i+ku)` (zero-padded).
+    urow: Vec<f64>,
     /// Permuted right-hand side / solution.
     work: Vec<f64>,
     rcm: bool,
@@ -448,6 +457,83 @@ fn band_solve(
     }
 }
 
+/// `[first, last + 1)` of the nonzero entries of `v` (`(0, 0)` if there are none).
+fn nonzero_range(v: &[f64]) -> (usize, usize) {
+    match v.iter().position(|&x| x != 0.0) {
+        Some(lo) => {
+            let hi = v.iter().rposition(|&x| x != 0.0).map_or(lo, |h| h + 1);
+            (lo, hi)
+        }
+        None => (0, 0),
+    }
+}
+
+/// Solves `L·D·Û y = y` in place with the row-major triangles `lrow` (`m × kl`) and `urow`
+/// (`m × ku`) and the reciprocal pivots `dinv`.
+///
+/// Row-oriented: each unknown is a short dot product with the `kl` (or `ku`) unknowns just
+/// computed, minus the newest one, which is kept in a register. The dependency from one row
+/// to the next is then a single multiply and subtract; the rest of the dot product can be
+/// computed ahead by the processor.
+fn solve_rows(kl: usize, ku: usize, lrow: &[f64], urow: &[f64], dinv: &[f64], y: &mut [f64]) {
+    let m = dinv.len().min(y.len());
+    let y = &mut y[..m];
+    // Forward: y_i −= Σ_k L(i, i−k) y_{i−k}.
+    if kl > 0 {
+        let head = kl.min(m);
+        for i in 0..head {
+            let row = &lrow[i * kl..(i + 1) * kl];
+            let mut s = 0.0;
+            for k in 1..=i {
+                s += row[kl - k] * y[i - k];
+            }
+            y[i] -= s;
+        }
+        let mut prev = if head > 0 { y[head - 1] } else { 0.0 };
+        for i in head..m {
+            let row = &lrow[i * kl..(i + 1) * kl];
+            let (rest, newest) = row.split_at(kl - 1);
+            let window = &y[i - kl..i - 1];
+            let mut s = 0.0;
+            for (a, b) in rest.iter().zip(window) {
+                s += a * b;
+            }
+            let yi = (y[i] - s) - newest[0] * prev;
+            y[i] = yi;
+            prev = yi;
+        }
+    }
+    // Back: x_i = y_i/d_i − Σ_k Û(i, i+k) x_{i+k}.
+    if ku == 0 {
+        for (v, &d) in y.iter_mut().zip(dinv) {
+            *v *= d;
+        }
+        return;
+    }
+    let tail = ku.min(m);
+    for i in (m - tail..m).rev() {
+        let row = &urow[i * ku..(i + 1) * ku];
+        let mut s = 0.0;
+        for k in 1..m - i {
+            s += row[k - 1] * y[i + k];
+        }
+        y[i] = y[i] * dinv[i] - s;
+    }
+    let mut next = if m > tail { y[m - tail] } else { 0.0 };
+    for i in (0..m - tail).rev() {
+        let row = &urow[i * ku..(i + 1) * ku];
+        let (newest, rest) = row.split_at(1);
+        let window = &y[i + 2..i + 1 + ku];
+        let mut s = 0.0;
+        for (a, b) in rest.iter().zip(window) {
+            s += a * b;
+        }
+        let xi = (y[i] * dinv[i] - s) - newest[0] * next;
+        y[i] = xi;
+        next = xi;
+    }
+}
+
 impl BandedLu {
     /// Analyses `pattern` (border selection, RCM, bandwidth, value map; see the module
     /// documentation) and allocates every buffer. Returns `None` when the matrix is not of
@@ -569,6 +655,10 @@ impl BandedLu {
             scale: zeros(m + 1)?,
             schur_piv: vec![0; nb],
             first_nz: vec![0; nb],
+            x_range: vec![(0, 0); nb],
+            c_range: vec![(0, 0); nb],
+            lrow: zeros(m * kl)?,
+            urow: zeros(m * ku)?,
             work: zeros(n)?,
             rcm,
         })
@@ -681,6 +771,28 @@ impl BandedLu {
             });
         }
 
+        // Row-major copies of the triangles for the solve (see `solve_rows`).
+        for i in 0..m {
+            let lr = &mut self.lrow[i * kl..(i + 1) * kl];
+            for (t, l) in lr.iter_mut().enumerate() {
+                let k = kl - t;
+                *l = if i >= k {
+                    band[(i - k) * ld + ku + k]
+                } else {
+                    0.0
+                };
+            }
+            let ur = &mut self.urow[i * ku..(i + 1) * ku];
+            for (t, u) in ur.iter_mut().enumerate() {
+                let k = t + 1;
+                *u = if i + k < m {
+                    band[(i + k) * ld + ku - k]
+                } else {
+                    0.0
+                };
+            }
+        }
+
         // Border: X = A⁻¹B, S = D − C·X, dense LU of S with partial pivoting.
         for b in 0..nb {
             let col = &mut xb[b * m..(b + 1) * m];
@@ -689,6 +801,10 @@ impl BandedLu {
             if start < m {
                 band_solve(m, kl, ku, ld, band, &self.dinv, col, start);
             }
+        }
+        for b in 0..nb {
+            self.x_range[b] = nonzero_range(&xb[b * m..(b + 1) * m]);
+            self.c_range[b] = nonzero_range(&c[b * m..(b + 1) * m]);
         }
         for b in 0..nb {
             let xcol = &xb[b * m..(b + 1) * m];
@@ -750,10 +866,12 @@ impl BandedLu {
         let (x, rest) = rest.split_at(m * nb);
         let (c, s) = rest.split_at(m * nb);
         let (y, z) = w.split_at_mut(m);
-        band_solve(m, kl, ku, ld, band, &self.dinv, y, 0);
+        let _ = (band, ld);
+        solve_rows(kl, ku, &self.lrow, &self.urow, &self.dinv, y);
         if nb > 0 {
             for (a, za) in z.iter_mut().enumerate() {
-                *za -= dot(&c[a * m..(a + 1) * m], y);
+                let (lo, hi) = self.c_range[a];
+                *za -= dot(&c[a * m + lo..a * m + hi], &y[lo..hi]);
             }
             // z = S⁻¹ z with the pivoted dense LU.
             for k in 0..nb {
@@ -773,8 +891,9 @@ impl BandedLu {
                 }
             }
             for (b, &zb) in z.iter().enumerate() {
-                if zb != 0.0 && self.first_nz[b] < m {
-                    axpy_sub(y, zb, &x[b * m..(b + 1) * m]);
+                let (lo, hi) = self.x_range[b];
+                if zb != 0.0 && lo < hi {
+                    axpy_sub(&mut y[lo..hi], zb, &x[b * m + lo..b * m + hi]);
                 }
             }
         }
