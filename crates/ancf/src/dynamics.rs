@@ -124,16 +124,28 @@ impl DynamicSettings {
     }
 }
 
-/// The constant mass matrix, compressed to its nonzero entries by rows.
+/// The constant mass matrix, compressed to its nonzero entries.
 ///
 /// The iteration matrix's pattern also holds every coupling that the stiffness may need (the
 /// pantograph rows reach along the whole contact wire), most of which are zero in `M`; the
-/// product `M·a` of every Newton iteration runs over the nonzeros only.
-struct MassOperator {
-    row_ptr: Vec<usize>,
-    col: Vec<usize>,
-    val: Vec<f64>,
+/// product `M·a` of every Newton iteration runs over the nonzeros only. A wire's consistent
+/// mass couples a coordinate with the same component (x or z, position or slope) of its own
+/// and the two neighbouring nodes, so `M` lies on a handful of diagonals (offsets −6 … 6 for
+/// a single wire): it is then stored by diagonals, which makes the product a few contiguous,
+/// vectorized multiply-adds. Otherwise (more than [`MAX_MASS_DIAGONALS`] distinct offsets) it
+/// is stored by rows.
+enum MassOperator {
+    /// `(offset, values)`: `values[i] = M[i, i + offset]` (zero where out of range).
+    Diagonals(Vec<(isize, Vec<f64>)>),
+    Rows {
+        row_ptr: Vec<usize>,
+        col: Vec<usize>,
+        val: Vec<f64>,
+    },
 }
+
+/// Largest number of distinct diagonals for the diagonal storage of the mass matrix.
+const MAX_MASS_DIAGONALS: usize = 24;
 
 impl MassOperator {
     fn new(pattern: &crate::sparse::SparsityPattern, values: &[f64]) -> Self {
@@ -149,6 +161,28 @@ impl MassOperator {
                     .map(move |(&i, &m)| (i, j, m))
             })
         };
+        let mut offsets: Vec<isize> = Vec::new();
+        for (i, j, _) in entries() {
+            let o = j as isize - i as isize;
+            if !offsets.contains(&o) {
+                offsets.push(o);
+                if offsets.len() > MAX_MASS_DIAGONALS {
+                    break;
+                }
+            }
+        }
+        if offsets.len() <= MAX_MASS_DIAGONALS {
+            offsets.sort_unstable();
+            let mut diags: Vec<(isize, Vec<f64>)> =
+                offsets.iter().map(|&o| (o, vec![0.0; n])).collect();
+            for (i, j, m) in entries() {
+                let o = j as isize - i as isize;
+                if let Ok(d) = offsets.binary_search(&o) {
+                    diags[d].1[i] = m;
+                }
+            }
+            return Self::Diagonals(diags);
+        }
         let mut count = vec![0usize; n + 1];
         for (i, _, _) in entries() {
             count[i + 1] += 1;
@@ -165,7 +199,7 @@ impl MassOperator {
             val[next[i]] = m;
             next[i] += 1;
         }
-        Self {
+        Self::Rows {
             row_ptr: count,
             col,
             val,
@@ -174,13 +208,31 @@ impl MassOperator {
 
     /// `y += M x`.
     fn add_product(&self, x: &[f64], y: &mut [f64]) {
-        for (i, yi) in y.iter_mut().enumerate() {
-            let range = self.row_ptr[i]..self.row_ptr[i + 1];
-            let mut s = 0.0;
-            for (&j, &m) in self.col[range.clone()].iter().zip(&self.val[range]) {
-                s += m * x[j];
+        match self {
+            Self::Diagonals(diags) => {
+                let n = x.len().min(y.len());
+                for (o, d) in diags {
+                    let k = o.unsigned_abs().min(n);
+                    let (yy, dd, xx) = if *o >= 0 {
+                        (&mut y[..n - k], &d[..n - k], &x[k..n])
+                    } else {
+                        (&mut y[k..n], &d[k..n], &x[..n - k])
+                    };
+                    for ((yi, di), xi) in yy.iter_mut().zip(dd).zip(xx) {
+                        *yi += di * xi;
+                    }
+                }
             }
-            *yi += s;
+            Self::Rows { row_ptr, col, val } => {
+                for (i, yi) in y.iter_mut().enumerate() {
+                    let range = row_ptr[i]..row_ptr[i + 1];
+                    let mut s = 0.0;
+                    for (&j, &m) in col[range.clone()].iter().zip(&val[range]) {
+                        s += m * x[j];
+                    }
+                    *yi += s;
+                }
+            }
         }
     }
 }
