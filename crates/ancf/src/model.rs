@@ -17,6 +17,7 @@
 //! appends its own coordinates after [`Model::n_dofs`] and builds the pattern from
 //! [`Model::pattern_entries`] plus its own entries, then calls [`Model::attach_pattern`].
 
+pub mod linearize;
 use crate::element::{CableElement, CableSection, Mat8, Vec8};
 use crate::sparse::SparsityPattern;
 use crate::{AncfError, Result};

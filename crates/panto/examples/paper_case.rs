@@ -1,6 +1,9 @@
 //! Runs the paper's case at a speed and prints contact-force statistics and solver work.
 //!
 //! `cargo run --release -p panto --example paper_case -- 300 [vc] [dt] [element_length]`
+//!
+//! Environment: `LINEAR=1` runs the linearized mode (`solver.linearized`), `NODRAG=1` sets
+//! the air drag to zero, `CATENARY[=h]` runs the catenary, `XEND`, `TOL`, `FULL`, `DUMP`.
 
 use panto::body_vibration::BodyVibrationSpec;
 use panto::config::{CaseConfig, WireConfig};
@@ -48,8 +51,25 @@ fn main() {
     if std::env::var("FULL").is_ok() {
         cfg.solver.modified_newton = false;
     }
-    match panto::simulation::run_case(&cfg) {
-        Ok(out) => {
+    if std::env::var("LINEAR").is_ok_and(|s| s != "0") {
+        cfg.solver.linearized = true;
+    }
+    if std::env::var("NODRAG").is_ok() {
+        match &mut cfg.wire {
+            WireConfig::Trolley(w) => w.drag_coefficient = 0.0,
+            WireConfig::Catenary(c) => c.drag_coefficient = 0.0,
+            _ => {}
+        }
+    }
+    let t0 = std::time::Instant::now();
+    let result = panto::simulation::Simulation::new(&cfg).and_then(|sim| {
+        let setup = t0.elapsed().as_secs_f64();
+        let t1 = std::time::Instant::now();
+        let out = sim.run()?;
+        Ok((out, setup, t1.elapsed().as_secs_f64()))
+    });
+    match result {
+        Ok((out, setup, stepping)) => {
             let f = &out.first.contact_force;
             let n = f.len() as f64;
             let mean = f.iter().sum::<f64>() / n;
@@ -80,6 +100,12 @@ fn main() {
                 sim_t / out.wall_time,
                 out.stats,
                 out.warnings
+            );
+            println!(
+                "setup (build + statics) {setup:.3} s, time loop {stepping:.3} s \
+                 (real-time factor of the time loop {:.2}, {:.2} us per step)",
+                sim_t / stepping,
+                1e6 * stepping / out.stats.steps.max(1) as f64
             );
         }
         Err(e) => {

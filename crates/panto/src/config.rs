@@ -104,6 +104,10 @@ pub struct SolverConfig {
     pub max_iterations: usize,
     /// Keep factorizations while Newton converges.
     pub modified_newton: bool,
+    /// Linearized mode: the wire linearized about its static equilibrium (droppers still
+    /// able to go slack, pantographs and contact unchanged), one factorization for the run
+    /// and one back-substitution per step (see [`crate::linearized`]).
+    pub linearized: bool,
 }
 
 impl Default for SolverConfig {
@@ -117,6 +121,7 @@ impl Default for SolverConfig {
             tolerance: d.tolerance,
             max_iterations: d.max_iterations,
             modified_newton: d.modified_newton,
+            linearized: false,
         }
     }
 }

@@ -74,9 +74,9 @@ pub struct ContactState {
     /// Element in contact (flexible track).
     pub element: usize,
     /// First global coordinate of that element.
-    first_dof: usize,
+    pub(crate) first_dof: usize,
     /// Height gradient at fixed x on the element's coordinates.
-    gradient: Vec8,
+    pub(crate) gradient: Vec8,
 }
 
 /// One pantograph of the train: its model, the car body under it and its controller.
@@ -92,44 +92,44 @@ pub struct PantographUnit {
 }
 
 /// A pantograph unit inside the coupled system.
-struct Unit {
-    params: PantographParams,
-    body: BodyExcitation,
-    controller: Controller,
-    distance: f64,
-    offset: usize,
-    n: usize,
+pub(crate) struct Unit {
+    pub(crate) params: PantographParams,
+    pub(crate) body: BodyExcitation,
+    pub(crate) controller: Controller,
+    pub(crate) distance: f64,
+    pub(crate) offset: usize,
+    pub(crate) n: usize,
     /// Positions of the unit's block (row-major n × n).
-    pos: Vec<usize>,
+    pub(crate) pos: Vec<usize>,
     /// For each unit row p and contact-wire coordinate j (relative to the wire's offset):
     /// positions of (p, j) and (j, p).
-    arrow_row: Vec<Vec<usize>>,
-    arrow_col: Vec<Vec<usize>>,
-    frame_ref: f64,
-    strip_ref: f64,
-    hint: usize,
-    last: ContactState,
-    control_force: f64,
+    pub(crate) arrow_row: Vec<Vec<usize>>,
+    pub(crate) arrow_col: Vec<Vec<usize>>,
+    pub(crate) frame_ref: f64,
+    pub(crate) strip_ref: f64,
+    pub(crate) hint: usize,
+    pub(crate) last: ContactState,
+    pub(crate) control_force: f64,
 }
 
 /// The monolithic pantograph–wire system.
 pub struct CoupledSystem {
-    track: Track,
-    contact: ContactParams,
-    units: Vec<Unit>,
-    speed: f64,
-    x_start: f64,
-    n_wire: usize,
-    n_dofs: usize,
-    pattern: SparsityPattern,
-    mass: Vec<f64>,
-    fixed: Vec<usize>,
+    pub(crate) track: Track,
+    pub(crate) contact: ContactParams,
+    pub(crate) units: Vec<Unit>,
+    pub(crate) speed: f64,
+    pub(crate) x_start: f64,
+    pub(crate) n_wire: usize,
+    pub(crate) n_dofs: usize,
+    pub(crate) pattern: SparsityPattern,
+    pub(crate) mass: Vec<f64>,
+    pub(crate) fixed: Vec<usize>,
     /// Contact-wire element blocks: 64 positions per element (column-major).
-    element_pos: Vec<[usize; 64]>,
-    contact_offset: usize,
-    static_mode: bool,
-    load_factor: f64,
-    scale: f64,
+    pub(crate) element_pos: Vec<[usize; 64]>,
+    pub(crate) contact_offset: usize,
+    pub(crate) static_mode: bool,
+    pub(crate) load_factor: f64,
+    pub(crate) scale: f64,
 }
 
 impl CoupledSystem {
@@ -524,7 +524,7 @@ impl CoupledSystem {
 }
 
 /// The signal the unit's controller measures.
-fn measured(u: &Unit, q: &[f64], c: &ContactState, body: &BodyState) -> f64 {
+pub(crate) fn measured(u: &Unit, q: &[f64], c: &ContactState, body: &BodyState) -> f64 {
     match u.controller.input_signal() {
         Some(MeasuredSignal::ContactForce) => c.force,
         Some(MeasuredSignal::StripDisplacement) => q[u.offset] - u.strip_ref,

@@ -4,6 +4,7 @@ pub mod config;
 pub mod controller;
 pub mod coupled;
 pub mod error;
+pub mod linearized;
 pub mod pantograph;
 pub mod rng;
 pub mod simulation;

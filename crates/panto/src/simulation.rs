@@ -6,6 +6,7 @@ use crate::config::{CaseConfig, WireConfig};
 use crate::controller::Controller;
 use crate::coupled::{CoupledSystem, PantographUnit, Track};
 use crate::error::PantoError;
+use crate::linearized::LinearStepper;
 use ancf::{DynamicSystem, GeneralizedAlpha, StaticSettings, StaticSolver};
 use serde::Serialize;
 use std::time::Instant;
@@ -35,6 +36,12 @@ pub struct RunStats {
     pub static_symbolic_analyses: usize,
     /// Unknowns of the coupled system.
     pub n_dofs: usize,
+    /// Numeric factorizations of the static solves (included in `factorizations`).
+    pub static_factorizations: usize,
+    /// Back-substitutions with a factorization in the time loop (linear solves).
+    pub back_substitutions: usize,
+    /// Whether the run used the linearized mode.
+    pub linearized: bool,
 }
 
 /// The recorded channels of one pantograph. 2-D channels are row-major (one row per output
@@ -105,11 +112,19 @@ impl CaseOutput {
     }
 }
 
+/// The time stepper of a run.
+enum Stepper {
+    /// Generalized-α with Newton on the nonlinear model.
+    Nonlinear(Box<GeneralizedAlpha>),
+    /// The linearized mode ([`crate::linearized`]).
+    Linear(Box<LinearStepper>),
+}
+
 /// A prepared case: the coupled system in its static state and the integrator.
 pub struct Simulation {
     config: CaseConfig,
     system: CoupledSystem,
-    integrator: GeneralizedAlpha,
+    stepper: Stepper,
     support_dofs: Vec<usize>,
     holder_dofs: Vec<usize>,
     z_ref: Vec<f64>,
@@ -253,9 +268,18 @@ impl Simulation {
                 system.set_frame_reference(u, y);
             }
         }
-        let mut integrator = GeneralizedAlpha::new(&system, config.solver.settings())?;
-        let v0 = vec![0.0; q.len()];
-        integrator.initialize(&mut system, 0.0, &q, &v0)?;
+        let stepper = if config.solver.linearized {
+            Stepper::Linear(Box::new(LinearStepper::new(
+                &mut system,
+                &q,
+                config.solver.settings(),
+            )?))
+        } else {
+            let mut integrator = GeneralizedAlpha::new(&system, config.solver.settings())?;
+            let v0 = vec![0.0; q.len()];
+            integrator.initialize(&mut system, 0.0, &q, &v0)?;
+            Stepper::Nonlinear(Box::new(integrator))
+        };
         if let Some(c) = wave_speed {
             let v = config.speed();
             if v > c {
@@ -300,7 +324,7 @@ impl Simulation {
         let mut sim = Self {
             config: config.clone(),
             system,
-            integrator,
+            stepper,
             support_dofs,
             holder_dofs,
             z_ref,
@@ -311,6 +335,8 @@ impl Simulation {
         };
         let lu = statics.lu_stats();
         sim.output.stats.factorizations = lu.numeric_factorizations;
+        sim.output.stats.static_factorizations = lu.numeric_factorizations;
+        sim.output.stats.linearized = config.solver.linearized;
         sim.output.stats.static_symbolic_analyses = lu.symbolic_analyses;
         sim.record();
         Ok(sim)
@@ -321,9 +347,52 @@ impl Simulation {
         &self.system
     }
 
-    /// The integrator (state, stats).
-    pub fn integrator(&self) -> &GeneralizedAlpha {
-        &self.integrator
+    /// The nonlinear integrator (state, stats); `None` in the linearized mode.
+    pub fn integrator(&self) -> Option<&GeneralizedAlpha> {
+        match &self.stepper {
+            Stepper::Nonlinear(g) => Some(g),
+            Stepper::Linear(_) => None,
+        }
+    }
+
+    /// The linearized stepper; `None` in the nonlinear mode.
+    pub fn linear_stepper(&self) -> Option<&LinearStepper> {
+        match &self.stepper {
+            Stepper::Linear(l) => Some(l),
+            Stepper::Nonlinear(_) => None,
+        }
+    }
+
+    /// The linearized stepper, mutable (perturbations, switching the contact off).
+    pub fn linear_stepper_mut(&mut self) -> Option<&mut LinearStepper> {
+        match &mut self.stepper {
+            Stepper::Linear(l) => Some(l),
+            Stepper::Nonlinear(_) => None,
+        }
+    }
+
+    /// Current time, s.
+    pub fn time(&self) -> f64 {
+        match &self.stepper {
+            Stepper::Nonlinear(g) => g.time(),
+            Stepper::Linear(l) => l.time(),
+        }
+    }
+
+    /// Current coordinates (wire, then pantographs).
+    pub fn q(&mut self) -> &[f64] {
+        match &mut self.stepper {
+            Stepper::Nonlinear(g) => g.q(),
+            Stepper::Linear(l) => l.q(),
+        }
+    }
+
+    /// Current velocities.
+    pub fn v(&self) -> &[f64] {
+        match &self.stepper {
+            Stepper::Nonlinear(g) => g.v(),
+            Stepper::Linear(l) => l.v(),
+        }
     }
 
     /// The configuration.
@@ -337,8 +406,10 @@ impl Simulation {
     }
 
     fn record(&mut self) {
-        let t = self.integrator.time();
-        let q = self.integrator.q();
+        let (t, q) = match &mut self.stepper {
+            Stepper::Nonlinear(g) => (g.time(), g.q()),
+            Stepper::Linear(l) => (l.time(), l.q()),
+        };
         let sys = &self.system;
         let o = &mut self.output;
         o.time.push(t);
@@ -373,9 +444,17 @@ impl Simulation {
 
     /// Advances one step, recording on the output grid.
     pub fn step(&mut self) -> Result<usize, PantoError> {
-        let it = self.integrator.step(&mut self.system)?;
-        let k = self.integrator.step_index();
-        self.output.step_time.push(self.integrator.time());
+        let (it, k, t) = match &mut self.stepper {
+            Stepper::Nonlinear(g) => {
+                let it = g.step(&mut self.system)?;
+                (it, g.step_index(), g.time())
+            }
+            Stepper::Linear(l) => {
+                l.step(&mut self.system)?;
+                (1, l.step_index(), l.time())
+            }
+        };
+        self.output.step_time.push(t);
         self.output.step_newton_iterations.push(it as f64);
         if k.is_multiple_of(self.stride) || k == self.n_steps {
             self.record();
@@ -393,16 +472,33 @@ impl Simulation {
 
     /// The output so far, with the counters and the wall time.
     pub fn finish(mut self) -> CaseOutput {
-        let s = self.integrator.stats();
         let st = &mut self.output.stats;
-        st.steps = s.steps;
-        st.newton_iterations = s.newton_iterations;
-        st.factorizations += s.factorizations;
-        st.symbolic_analyses = s.symbolic_analyses + st.static_symbolic_analyses;
-        st.residual_evaluations = s.residual_evaluations;
-        st.jacobian_evaluations = s.jacobian_evaluations;
-        st.max_iterations_in_step = s.max_iterations_in_step;
-        st.retried_steps = s.retried_steps;
+        match &self.stepper {
+            Stepper::Nonlinear(g) => {
+                let s = g.stats();
+                st.steps = s.steps;
+                st.newton_iterations = s.newton_iterations;
+                st.factorizations += s.factorizations;
+                st.symbolic_analyses = s.symbolic_analyses + st.static_symbolic_analyses;
+                st.residual_evaluations = s.residual_evaluations;
+                st.jacobian_evaluations = s.jacobian_evaluations;
+                st.max_iterations_in_step = s.max_iterations_in_step;
+                st.retried_steps = s.retried_steps;
+                // One back-substitution per Newton iteration and one for a₀.
+                st.back_substitutions = s.newton_iterations + 1;
+            }
+            Stepper::Linear(l) => {
+                let s = l.stats();
+                st.steps = s.steps;
+                // One exact linear solve per step (no Newton iteration, no residual or
+                // Jacobian evaluation of the nonlinear model).
+                st.newton_iterations = s.steps;
+                st.max_iterations_in_step = usize::from(s.steps > 0);
+                st.factorizations += s.factorizations;
+                st.symbolic_analyses = 1 + st.static_symbolic_analyses;
+                st.back_substitutions = s.back_substitutions;
+            }
+        }
         self.output.wall_time = self.start.elapsed().as_secs_f64();
         self.output
     }
