@@ -62,11 +62,27 @@ fn main() {
         }
     }
     let t0 = std::time::Instant::now();
-    let result = panto::simulation::Simulation::new(&cfg).and_then(|sim| {
+    let mut best_block = f64::INFINITY;
+    let result = panto::simulation::Simulation::new(&cfg).and_then(|mut sim| {
         let setup = t0.elapsed().as_secs_f64();
         let t1 = std::time::Instant::now();
-        let out = sim.run()?;
-        Ok((out, setup, t1.elapsed().as_secs_f64()))
+        // Steps in blocks of 200: the fastest block shows the cost per step without the
+        // interference of other processes on a shared machine.
+        let n = sim.n_steps();
+        let mut k = 0;
+        while k < n {
+            let tb = std::time::Instant::now();
+            let m = 200.min(n - k);
+            for _ in 0..m {
+                sim.step()?;
+            }
+            k += m;
+            if m == 200 {
+                best_block = best_block.min(tb.elapsed().as_secs_f64() / 200.0);
+            }
+        }
+        let stepping = t1.elapsed().as_secs_f64();
+        Ok((sim.finish(), setup, stepping))
     });
     match result {
         Ok((out, setup, stepping)) => {
@@ -103,9 +119,11 @@ fn main() {
             );
             println!(
                 "setup (build + statics) {setup:.3} s, time loop {stepping:.3} s \
-                 (real-time factor of the time loop {:.2}, {:.2} us per step)",
+                 (real-time factor of the time loop {:.2}, {:.2} us per step; \
+                 fastest block of 200 steps {:.2} us per step)",
                 sim_t / stepping,
-                1e6 * stepping / out.stats.steps.max(1) as f64
+                1e6 * stepping / out.stats.steps.max(1) as f64,
+                1e6 * best_block
             );
         }
         Err(e) => {

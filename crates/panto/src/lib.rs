@@ -1,4 +1,5 @@
 pub use ancf;
+mod band;
 pub mod body_vibration;
 pub mod config;
 pub mod controller;

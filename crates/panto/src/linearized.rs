@@ -71,6 +71,7 @@
 //! static tolerance and is not turned into an initial acceleration (that would need a
 //! factorization of `M`).
 
+use crate::band::{BandLdl, DiagPair};
 use crate::body_vibration::BodyState;
 use crate::controller::MeasuredSignal;
 use crate::coupled::{ContactState, CoupledSystem, Track};
@@ -99,6 +100,32 @@ pub struct LinearStats {
     pub switch_passes: usize,
     /// Steps whose active set did not settle within the pass limit (the last pass is kept).
     pub unsettled_steps: usize,
+}
+
+/// The factorization of `S0`: a band `LDLᵀ` (symmetric positive definite, the usual case)
+/// or the general sparse LU.
+enum Factor {
+    Band(BandLdl),
+    Sparse(SparseLu),
+}
+
+impl Factor {
+    fn solve(&mut self, b: &mut [f64]) -> Result<(), PantoError> {
+        match self {
+            Factor::Band(f) => {
+                f.solve(b);
+                if b.iter().any(|v| !v.is_finite()) {
+                    return Err(PantoError::Wire(AncfError::NonFinite {
+                        time: f64::NAN,
+                        step: 0,
+                        residual: f64::NAN,
+                    }));
+                }
+                Ok(())
+            }
+            Factor::Sparse(lu) => Ok(lu.solve_in_place(b)?),
+        }
+    }
 }
 
 /// A cached column `S0⁻¹b`, zero outside `lo..hi`.
@@ -270,7 +297,8 @@ pub struct LinearStepper {
     mc: Vec<[f64; 2]>,
     k_vals: Vec<f64>,
     fixed: Vec<bool>,
-    lu: SparseLu,
+    factor: Factor,
+    diag: Option<DiagPair>,
     q_s: Vec<f64>,
     f0: Vec<f64>,
     t: f64,
@@ -426,13 +454,8 @@ impl LinearStepper {
             }
             s0_entries.push((r, c));
         }
-        let s0_pattern = SparsityPattern::from_entries(n, &s0_entries)?;
-        let mut s0 = vec![0.0; s0_pattern.nnz()];
-        for &(r, c, k) in &entries {
-            let pos = s0_pattern
-                .find(r, c)
-                .ok_or_else(|| model_err("S0 pattern lacks an entry"))?;
-            s0[pos] += if fixed[r] || fixed[c] {
+        let s0_of = |r: usize, c: usize, k: usize| {
+            if fixed[r] || fixed[c] {
                 if r == c {
                     1.0
                 } else {
@@ -440,10 +463,36 @@ impl LinearStepper {
                 }
             } else {
                 beta_p * m_vals[k] + gamma_p * c_c[k] + k_c[k]
-            };
+            }
+        };
+        // S0 on the CSR pattern, for the band solver.
+        let mut s0_csr = vec![0.0; total];
+        {
+            let mut next = row_ptr.clone();
+            for &(r, c, k) in &entries {
+                s0_csr[next[r]] = s0_of(r, c, k);
+                next[r] += 1;
+            }
         }
-        let mut lu = SparseLu::new(&s0_pattern)?;
-        lu.factorize(&s0)?;
+        let (factor, diag) = match BandLdl::new(n, &row_ptr, &col_idx, &s0_csr) {
+            Some(band) => {
+                let diag = DiagPair::new(n, &row_ptr, &col_idx, &mc, band.perm());
+                (Factor::Band(band), Some(diag))
+            }
+            None => {
+                let s0_pattern = SparsityPattern::from_entries(n, &s0_entries)?;
+                let mut s0 = vec![0.0; s0_pattern.nnz()];
+                for &(r, c, k) in &entries {
+                    let pos = s0_pattern
+                        .find(r, c)
+                        .ok_or_else(|| model_err("S0 pattern lacks an entry"))?;
+                    s0[pos] += s0_of(r, c, k);
+                }
+                let mut lu = SparseLu::new(&s0_pattern)?;
+                lu.factorize(&s0)?;
+                (Factor::Sparse(lu), None)
+            }
+        };
 
         let (n_contact_nodes, contact_offset) = match &system.track {
             Track::Flexible {
@@ -479,7 +528,8 @@ impl LinearStepper {
             mc,
             k_vals,
             fixed,
-            lu,
+            factor,
+            diag,
             q_s: q_s.to_vec(),
             f0,
             t: 0.0,
@@ -600,6 +650,9 @@ impl LinearStepper {
             me.unit_column(cs, s)?;
             me.unit_column(cf, f)?;
         }
+        if std::env::var("LINDEBUG").is_ok() {
+            eprintln!("band {:?} nnz {}", me.band_width(), me.col_idx.len());
+        }
         let cap = 2 * me.units.len() + me.links.len();
         me.terms = Vec::with_capacity(cap);
         me.solved = Vec::with_capacity(cap);
@@ -637,10 +690,13 @@ impl LinearStepper {
         let c = &mut self.columns[col];
         c.data.iter_mut().for_each(|v| *v = 0.0);
         c.data[j] = 1.0;
-        self.lu.solve_in_place(&mut c.data)?;
+        self.factor.solve(&mut c.data)?;
         self.stats.back_substitutions += 1;
         self.stats.column_solves += 1;
         trim(c);
+        if std::env::var("LINDEBUG").is_ok() {
+            eprintln!("col {j}: {}..{}", c.lo, c.hi);
+        }
         Ok(())
     }
 
@@ -656,7 +712,7 @@ impl LinearStepper {
         for (&j, &g) in link.lin.dofs.iter().zip(&link.force_dir) {
             c.data[j] += g;
         }
-        self.lu.solve_in_place(&mut c.data)?;
+        self.factor.solve(&mut c.data)?;
         self.stats.back_substitutions += 1;
         self.stats.column_solves += 1;
         trim(c);
@@ -975,15 +1031,26 @@ impl LinearStepper {
             self.pv[i] = bp * xs - self.a[i];
             self.sv[i] = gp * xs - vs;
         }
-        // x_b = S0⁻¹ [M p + C s − f0 − e(t1)]: one fused pass over the CSR pattern.
-        for i in 0..n {
-            let mut acc = -self.f0[i];
-            for k in self.row_ptr[i]..self.row_ptr[i + 1] {
-                let c = self.col_idx[k];
-                let [m, d] = self.mc[k];
-                acc += m * self.pv[c] + d * self.sv[c];
+        // x_b = S0⁻¹ [M p + C s − f0 − e(t1)]: M and C in one fused pass (by diagonals in
+        // the band ordering, or over the CSR pattern).
+        match &mut self.diag {
+            Some(d) => {
+                d.apply(&self.pv, &self.sv, &mut self.xb);
+                for (x, f) in self.xb.iter_mut().zip(&self.f0) {
+                    *x -= f;
+                }
             }
-            self.xb[i] = acc;
+            None => {
+                for i in 0..n {
+                    let mut acc = -self.f0[i];
+                    for k in self.row_ptr[i]..self.row_ptr[i + 1] {
+                        let c = self.col_idx[k];
+                        let [m, d] = self.mc[k];
+                        acc += m * self.pv[c] + d * self.sv[c];
+                    }
+                    self.xb[i] = acc;
+                }
+            }
         }
         let mut bodies = [BodyState::default(); 8];
         for k in 0..self.units.len() {
@@ -994,13 +1061,13 @@ impl LinearStepper {
             let u = &self.units[k];
             self.xb[u.frame] += u.frame_stiffness * body.displacement + u.frame_damping * body.velocity;
         }
-        self.lu.solve_in_place(&mut self.xb).map_err(|e| match e {
-            AncfError::NonFinite { .. } => PantoError::Wire(AncfError::NonFinite {
+        self.factor.solve(&mut self.xb).map_err(|e| match e {
+            PantoError::Wire(AncfError::NonFinite { .. }) => PantoError::Wire(AncfError::NonFinite {
                 time: t1,
                 step: self.step + 1,
                 residual: f64::NAN,
             }),
-            other => PantoError::Wire(other),
+            other => other,
         })?;
         self.stats.back_substitutions += 1;
 
@@ -1211,6 +1278,13 @@ impl LinearStepper {
     /// Work counters.
     pub fn stats(&self) -> LinearStats {
         self.stats
+    }
+    /// Half-bandwidth of the band factorization of `S0` (`None`: general sparse LU).
+    pub fn band_width(&self) -> Option<usize> {
+        match &self.factor {
+            Factor::Band(b) => Some(b.bandwidth()),
+            Factor::Sparse(_) => None,
+        }
     }
     /// Switches the contacts off (`false`) or on; for studies of the free line and tests.
     pub fn set_contact_enabled(&mut self, on: bool) {
