@@ -303,6 +303,7 @@ pub struct LinearStepper {
     f0: Vec<f64>,
     t: f64,
     step: usize,
+    predicted: bool,
     x: Vec<f64>,
     v: Vec<f64>,
     a: Vec<f64>,
@@ -534,6 +535,7 @@ impl LinearStepper {
             f0,
             t: 0.0,
             step: 0,
+            predicted: false,
             x: vec![0.0; n],
             v: vec![0.0; n],
             a: vec![0.0; n],
@@ -650,9 +652,6 @@ impl LinearStepper {
             me.unit_column(cs, s)?;
             me.unit_column(cf, f)?;
         }
-        if std::env::var("LINDEBUG").is_ok() {
-            eprintln!("band {:?} nnz {}", me.band_width(), me.col_idx.len());
-        }
         let cap = 2 * me.units.len() + me.links.len();
         me.terms = Vec::with_capacity(cap);
         me.solved = Vec::with_capacity(cap);
@@ -694,9 +693,6 @@ impl LinearStepper {
         self.stats.back_substitutions += 1;
         self.stats.column_solves += 1;
         trim(c);
-        if std::env::var("LINDEBUG").is_ok() {
-            eprintln!("col {j}: {}..{}", c.lo, c.hi);
-        }
         Ok(())
     }
 
@@ -1017,20 +1013,22 @@ impl LinearStepper {
     /// # Errors
     /// A failed back-substitution or a singular capacity system.
     pub fn step(&mut self, sys: &mut CoupledSystem) -> Result<(), PantoError> {
-        let (am, af, beta, gamma, h) = (self.alpha_m, self.alpha_f, self.beta, self.gamma, self.h);
+        let (am, af, h) = (self.alpha_m, self.alpha_f, self.h);
         let (bp, gp) = (self.beta_p, self.gamma_p);
         let t1 = self.t + h;
         let n = self.n;
-        // Predictor (constant acceleration) and the two combinations for the mat-vec.
-        for i in 0..n {
-            let abar1 = (self.a[i] - am * self.abar[i]) / (1.0 - am);
-            let xs = self.x[i] + h * self.v[i] + h * h * ((0.5 - beta) * self.abar[i] + beta * abar1);
-            let vs = self.v[i] + h * ((1.0 - gamma) * self.abar[i] + gamma * abar1);
-            self.xs[i] = xs;
-            self.vs[i] = vs;
-            self.pv[i] = bp * xs - self.a[i];
-            self.sv[i] = gp * xs - vs;
+        // Predictor (constant acceleration) and the two combinations for the mat-vec; the
+        // previous step computes them with its update, in the same pass.
+        if !self.predicted {
+            for i in 0..n {
+                let (xs, vs, pv, sv) = self.predict(self.x[i], self.v[i], self.a[i], self.abar[i]);
+                self.xs[i] = xs;
+                self.vs[i] = vs;
+                self.pv[i] = pv;
+                self.sv[i] = sv;
+            }
         }
+        self.predicted = false;
         // x_b = S0⁻¹ [M p + C s − f0 − e(t1)]: M and C in one fused pass (by diagonals in
         // the band ordering, or over the CSR pattern).
         match &mut self.diag {
@@ -1163,15 +1161,24 @@ impl LinearStepper {
             self.stats.switch_passes += 1;
         }
 
-        // Accept: update the state.
+        // Accept: update the state, and predict the next step in the same pass.
         for i in 0..n {
             let d = self.x1[i] - self.xs[i];
             let a_new = self.a[i] + bp * d;
-            self.v[i] = self.vs[i] + gp * d;
-            self.abar[i] = (af * self.a[i] + (1.0 - af) * a_new - am * self.abar[i]) / (1.0 - am);
+            let v_new = self.vs[i] + gp * d;
+            let abar_new = (af * self.a[i] + (1.0 - af) * a_new - am * self.abar[i]) / (1.0 - am);
+            let x_new = self.x1[i];
+            self.v[i] = v_new;
+            self.abar[i] = abar_new;
             self.a[i] = a_new;
-            self.x[i] = self.x1[i];
+            self.x[i] = x_new;
+            let (xs, vs, pv, sv) = self.predict(x_new, v_new, a_new, abar_new);
+            self.xs[i] = xs;
+            self.vs[i] = vs;
+            self.pv[i] = pv;
+            self.sv[i] = sv;
         }
+        self.predicted = true;
         self.t = t1;
         self.step += 1;
         self.stats.steps += 1;
@@ -1221,6 +1228,16 @@ impl LinearStepper {
             }
         }
         Ok(())
+    }
+
+    /// Predictor of coordinate `i` (constant acceleration): `(x*, v*, β'x* − a, γ'x* − v*)`.
+    #[inline(always)]
+    fn predict(&self, x: f64, v: f64, a: f64, abar: f64) -> (f64, f64, f64, f64) {
+        let (am, beta, gamma, h) = (self.alpha_m, self.beta, self.gamma, self.h);
+        let abar1 = (a - am * abar) / (1.0 - am);
+        let xs = x + h * v + h * h * ((0.5 - beta) * abar + beta * abar1);
+        let vs = v + h * ((1.0 - gamma) * abar + gamma * abar1);
+        (xs, vs, self.beta_p * xs - a, self.gamma_p * xs - vs)
     }
 
     /// The controller's measured signal at the candidate solution `x1`.
@@ -1306,6 +1323,7 @@ impl LinearStepper {
         for (i, (dst, &src)) in self.v.iter_mut().zip(v).enumerate() {
             *dst = if self.fixed[i] { 0.0 } else { src };
         }
+        self.predicted = false;
         Ok(())
     }
     /// Energy of the base linear system, `½vᵀMv + ½xᵀKx + f₀ᵀx`, J: conserved by the
