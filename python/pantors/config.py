@@ -242,6 +242,12 @@ PLAIN_SECTIONS: dict[str, dict[str, Field]] = {
         ),
         "max_iterations": Field("int", 25, low=1, high=1000, doc="Newton iterations per step"),
         "modified_newton": Field("bool", True, doc="reuse the factorization across steps"),
+        "linearized": Field(
+            "bool",
+            False,
+            doc="linearized mode: wire linearized about its static state, droppers exact "
+            "(docs/linearized.md)",
+        ),
     },
     "output": {
         "interval": _pos(1e-3, "s", "output sampling interval (>= solver.dt)"),

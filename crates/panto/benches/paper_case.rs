@@ -1,8 +1,9 @@
 //! Benchmark of a whole paper case: the 2 × 50 m trolley wire (0.25 m elements) with the
 //! paper's pantograph at 300 km/h, random-sine car-body vibration (3 mm, 0.5–16 Hz, seed 1),
 //! default solver settings (dt = 0.2 ms), once without control and once with vibration
-//! cancellation (`vc`). Each iteration is one `panto::simulation::run_case`: model
-//! build, static solves and 6 000 time steps.
+//! cancellation (`vc`), and in the linearized mode (`solver.linearized`) at 0.2 ms and at the
+//! acceptance setting 0.1 ms. Each iteration is one `panto::simulation::run_case`: model
+//! build, static solves and 6 000 (12 000) time steps.
 //!
 //! `cargo bench -p panto --bench paper_case`
 //!
@@ -17,6 +18,13 @@ use panto::body_vibration::BodyVibrationSpec;
 use panto::config::CaseConfig;
 use panto::controller::ControlSpec;
 use panto::simulation::{run_case, RunStats, Simulation};
+
+fn linearized(dt: f64) -> CaseConfig {
+    let mut cfg = paper_case(false);
+    cfg.solver.linearized = true;
+    cfg.solver.dt = dt;
+    cfg
+}
 
 fn paper_case(vc: bool) -> CaseConfig {
     let mut cfg = CaseConfig::paper2013(300.0);
@@ -89,6 +97,8 @@ fn main() {
     let cases = [
         ("control_none", paper_case(false)),
         ("vc", paper_case(true)),
+        ("linearized", linearized(2e-4)),
+        ("linearized_dt1e-4", linearized(1e-4)),
     ];
     let calibrations: Vec<Calibration> = cases.iter().map(|(_, cfg)| calibrate(cfg)).collect();
     let mut runs: Vec<Runs> = cases.iter().map(|_| Runs::default()).collect();
@@ -126,7 +136,9 @@ fn main() {
     c.final_summary();
 
     eprintln!();
-    eprintln!("=== paper case at 300 km/h, dt = 0.2 ms, 0.25 m elements ===");
+    eprintln!(
+        "=== paper case at 300 km/h, 0.25 m elements, dt = 0.2 ms (linearized_dt1e-4: 0.1 ms) ==="
+    );
     for (((name, _), cal), record) in cases.iter().zip(&calibrations).zip(&runs) {
         let wall = median(record.wall.clone());
         eprintln!("[{name}]");
@@ -148,8 +160,8 @@ fn main() {
         let s = &cal.stats;
         eprintln!(
             "  solver stats: n_dofs {}, steps {}, Newton iterations {} ({:.3} per step, max {}), \
-             residuals {}, Jacobians {}, numeric factorizations {}, symbolic analyses {}, \
-             static iterations {}",
+             residuals {}, Jacobians {}, numeric factorizations {} (static {}), \
+             back-substitutions {}, symbolic analyses {}, static iterations {}",
             s.n_dofs,
             s.steps,
             s.newton_iterations,
@@ -158,6 +170,8 @@ fn main() {
             s.residual_evaluations,
             s.jacobian_evaluations,
             s.factorizations,
+            s.static_factorizations,
+            s.back_substitutions,
             s.symbolic_analyses,
             s.static_iterations
         );

@@ -38,26 +38,27 @@ pub(crate) fn rcm(n: usize, row_ptr: &[usize], col_idx: &[usize]) -> Vec<usize> 
     let mut visited = vec![false; n];
     let mut order = Vec::with_capacity(n);
     let mut nbrs = Vec::new();
-    let bfs = |start: usize, visited: &mut Vec<bool>, order: &mut Vec<usize>, nbrs: &mut Vec<usize>| {
-        let first = order.len();
-        visited[start] = true;
-        order.push(start);
-        let mut head = first;
-        while head < order.len() {
-            let i = order[head];
-            head += 1;
-            nbrs.clear();
-            for &c in &col_idx[row_ptr[i]..row_ptr[i + 1]] {
-                if !visited[c] {
-                    visited[c] = true;
-                    nbrs.push(c);
+    let bfs =
+        |start: usize, visited: &mut Vec<bool>, order: &mut Vec<usize>, nbrs: &mut Vec<usize>| {
+            let first = order.len();
+            visited[start] = true;
+            order.push(start);
+            let mut head = first;
+            while head < order.len() {
+                let i = order[head];
+                head += 1;
+                nbrs.clear();
+                for &c in &col_idx[row_ptr[i]..row_ptr[i + 1]] {
+                    if !visited[c] {
+                        visited[c] = true;
+                        nbrs.push(c);
+                    }
                 }
+                nbrs.sort_by_key(|&c| degree[c]);
+                order.extend_from_slice(nbrs);
             }
-            nbrs.sort_by_key(|&c| degree[c]);
-            order.extend_from_slice(nbrs);
-        }
-        first
-    };
+            first
+        };
     while order.len() < n {
         // Start of a component: a pseudo-peripheral node (end of a BFS from the
         // lowest-degree unvisited node).
@@ -199,7 +200,10 @@ impl BandLdl {
         let n = self.n;
         self.gather(b);
         #[cfg(target_arch = "x86_64")]
-        if B == 8 && std::arch::is_x86_feature_detected!("fma") && std::arch::is_x86_feature_detected!("avx2") {
+        if B == 8
+            && std::arch::is_x86_feature_detected!("fma")
+            && std::arch::is_x86_feature_detected!("avx2")
+        {
             // SAFETY: the CPU supports FMA and AVX2 (checked just above).
             unsafe { sweeps8_fma(n, &self.lc, &self.lr, &self.dinv, &mut self.work) };
             self.scatter(b);

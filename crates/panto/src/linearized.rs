@@ -106,7 +106,7 @@ pub struct LinearStats {
 /// or the general sparse LU.
 enum Factor {
     Band(BandLdl),
-    Sparse(SparseLu),
+    Sparse(Box<SparseLu>),
 }
 
 impl Factor {
@@ -428,7 +428,9 @@ impl LinearStepper {
             for k in col_ptr[c]..col_ptr[c + 1] {
                 let r = row_idx[k];
                 let keep = r == c
-                    || (!fixed[r] && !fixed[c] && (m_vals[k] != 0.0 || k_c[k] != 0.0 || c_c[k] != 0.0));
+                    || (!fixed[r]
+                        && !fixed[c]
+                        && (m_vals[k] != 0.0 || k_c[k] != 0.0 || c_c[k] != 0.0));
                 if keep {
                     entries.push((r, c, k));
                     count[r + 1] += 1;
@@ -491,7 +493,7 @@ impl LinearStepper {
                 }
                 let mut lu = SparseLu::new(&s0_pattern)?;
                 lu.factorize(&s0)?;
-                (Factor::Sparse(lu), None)
+                (Factor::Sparse(Box::new(lu)), None)
             }
         };
 
@@ -899,8 +901,7 @@ impl LinearStepper {
                     }
                 }
                 Some(MeasuredSignal::StripDisplacement) => {
-                    theta_star +=
-                        u.fc_slope * (self.q_s[u.strip] + self.xs[u.strip] - u.strip_ref);
+                    theta_star += u.fc_slope * (self.q_s[u.strip] + self.xs[u.strip] - u.strip_ref);
                     w.push(u.strip, u.fc_slope);
                 }
                 _ => {}
@@ -1001,7 +1002,10 @@ impl LinearStepper {
         for (c, col) in self.columns.iter().enumerate() {
             let f = self.coef[c];
             if f != 0.0 {
-                for (x, z) in self.x1[col.lo..col.hi].iter_mut().zip(&col.data[col.lo..col.hi]) {
+                for (x, z) in self.x1[col.lo..col.hi]
+                    .iter_mut()
+                    .zip(&col.data[col.lo..col.hi])
+                {
                     *x -= f * z;
                 }
             }
@@ -1057,14 +1061,17 @@ impl LinearStepper {
                 bodies[k] = body;
             }
             let u = &self.units[k];
-            self.xb[u.frame] += u.frame_stiffness * body.displacement + u.frame_damping * body.velocity;
+            self.xb[u.frame] +=
+                u.frame_stiffness * body.displacement + u.frame_damping * body.velocity;
         }
         self.factor.solve(&mut self.xb).map_err(|e| match e {
-            PantoError::Wire(AncfError::NonFinite { .. }) => PantoError::Wire(AncfError::NonFinite {
-                time: t1,
-                step: self.step + 1,
-                residual: f64::NAN,
-            }),
+            PantoError::Wire(AncfError::NonFinite { .. }) => {
+                PantoError::Wire(AncfError::NonFinite {
+                    time: t1,
+                    step: self.step + 1,
+                    residual: f64::NAN,
+                })
+            }
             other => other,
         })?;
         self.stats.back_substitutions += 1;
@@ -1078,7 +1085,11 @@ impl LinearStepper {
             };
             let (f, s) = sys.units[k].controller.trial(self.units[k].m_ref, &body);
             self.units[k].fc0 = f;
-            self.units[k].fc_slope = if self.units[k].endogenous.is_some() { s } else { 0.0 };
+            self.units[k].fc_slope = if self.units[k].endogenous.is_some() {
+                s
+            } else {
+                0.0
+            };
         }
 
         let mut passes = 0;
@@ -1249,13 +1260,7 @@ impl LinearStepper {
     fn measured_with(&self, k: usize, sig: MeasuredSignal, force: f64, active: bool) -> f64 {
         let u = &self.units[k];
         match sig {
-            MeasuredSignal::ContactForce => {
-                if active && self.contact_enabled {
-                    force
-                } else {
-                    0.0
-                }
-            }
+            MeasuredSignal::ContactForce if active && self.contact_enabled => force,
             MeasuredSignal::StripDisplacement => self.q_s[u.strip] + self.x1[u.strip] - u.strip_ref,
             _ => 0.0,
         }
@@ -1348,7 +1353,11 @@ fn trim(c: &mut Column) {
     let max = c.data.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
     let thr = TRIM * max;
     let lo = c.data.iter().position(|v| v.abs() > thr).unwrap_or(0);
-    let hi = c.data.iter().rposition(|v| v.abs() > thr).map_or(0, |i| i + 1);
+    let hi = c
+        .data
+        .iter()
+        .rposition(|v| v.abs() > thr)
+        .map_or(0, |i| i + 1);
     for v in &mut c.data[..lo] {
         *v = 0.0;
     }

@@ -55,7 +55,10 @@ fn small_motion_at_rest_matches_nonlinear() {
     assert_eq!(f_nl.len(), f_li.len());
     let span = f_nl.iter().copied().fold(f64::MIN, f64::max)
         - f_nl.iter().copied().fold(f64::MAX, f64::min);
-    assert!(span > 0.5, "the excitation must move the force (span {span} N)");
+    assert!(
+        span > 0.5,
+        "the excitation must move the force (span {span} N)"
+    );
     let diff = f_nl
         .iter()
         .zip(f_li)
@@ -102,7 +105,10 @@ fn energy_conserved_by_trapezoidal_rule() {
     let stepper = sim.linear_stepper_mut().expect("linearized");
     stepper.set_contact_enabled(false);
     sim.step().expect("first step");
-    let e1 = sim.linear_stepper().map(|s| s.linear_energy()).unwrap_or(0.0);
+    let e1 = sim
+        .linear_stepper()
+        .map(|s| s.linear_energy())
+        .unwrap_or(0.0);
     let mut worst = 0.0_f64;
     let mut kinetic_scale = 0.0_f64;
     for _ in 1..n {
