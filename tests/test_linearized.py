@@ -27,7 +27,7 @@ def test_config_accepts_linearized() -> None:
 
 
 def test_config_rejects_a_non_bool_linearized() -> None:
-    with pytest.raises(ConfigError, match="solver.linearized"):
+    with pytest.raises(ConfigError, match=r"solver\.linearized"):
         config.resolve_config(speed_kmh=300, overrides={"solver.linearized": 3.5})
 
 
