@@ -307,9 +307,13 @@ fn bandwidth(n: usize, row_ptr: &[usize], col_idx: &[usize], iperm: Option<&[usi
 pub(crate) struct DiagPair {
     n: usize,
     bw: usize,
-    /// `m[(d + bw)·n + i] = M[i, i + d]` (zero outside the matrix), same for `c`.
+    /// The diagonals of `M` that are not all zero: `m[k·n + i] = M[i, i + m_off[k] − bw]`
+    /// (zero outside the matrix); same for `C`. (The ANCF mass matrix couples only
+    /// coordinates of the same direction, so half of its diagonals are empty.)
     m: Vec<f64>,
+    m_off: Vec<usize>,
     c: Vec<f64>,
+    c_off: Vec<usize>,
     perm: Option<Vec<usize>>,
     p: Vec<f64>,
     s: Vec<f64>,
@@ -343,11 +347,27 @@ impl DiagPair {
                 c[d * n + i] += mc[k][1];
             }
         }
+        let compact = |full: Vec<f64>| {
+            let mut vals = Vec::new();
+            let mut off = Vec::new();
+            for d in 0..nd {
+                let diag = &full[d * n..(d + 1) * n];
+                if diag.iter().any(|&v| v != 0.0) {
+                    vals.extend_from_slice(diag);
+                    off.push(d);
+                }
+            }
+            (vals, off)
+        };
+        let (m, m_off) = compact(m);
+        let (c, c_off) = compact(c);
         Self {
             n,
             bw,
             m,
+            m_off,
             c,
+            c_off,
             perm: perm.map(<[usize]>::to_vec),
             p: vec![0.0; n + 2 * bw],
             s: vec![0.0; n + 2 * bw],
@@ -370,15 +390,19 @@ impl DiagPair {
                 self.s[bw..bw + n].copy_from_slice(s);
             }
         }
+        let (m, c) = (
+            (&self.m[..], &self.m_off[..]),
+            (&self.c[..], &self.c_off[..]),
+        );
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU supports AVX2 (checked just above).
-            unsafe { diag_madd_avx2(n, bw, &self.m, &self.c, &self.p, &self.s, &mut self.y) };
+            unsafe { diag_madd_avx2(n, m, c, &self.p, &self.s, &mut self.y) };
         } else {
-            diag_madd(n, bw, &self.m, &self.c, &self.p, &self.s, &mut self.y);
+            diag_madd(n, m, c, &self.p, &self.s, &mut self.y);
         }
         #[cfg(not(target_arch = "x86_64"))]
-        diag_madd(n, bw, &self.m, &self.c, &self.p, &self.s, &mut self.y);
+        diag_madd(n, m, c, &self.p, &self.s, &mut self.y);
         match &self.perm {
             Some(pm) => {
                 for (i, &o) in pm.iter().enumerate() {
@@ -390,25 +414,32 @@ impl DiagPair {
     }
 }
 
-/// `y = Σ_d M_d ∘ p_d + C_d ∘ s_d` over the stored diagonals (plain loops the compiler
-/// vectorizes).
+/// `y = Σ_d M_d ∘ p_d + Σ_d C_d ∘ s_d` over the stored diagonals (plain loops the compiler
+/// vectorizes); `m = (values, offsets)`, likewise `c`.
 #[inline(always)]
-fn diag_madd(n: usize, bw: usize, m: &[f64], c: &[f64], p: &[f64], s: &[f64], y: &mut [f64]) {
+fn diag_madd(
+    n: usize,
+    m: (&[f64], &[usize]),
+    c: (&[f64], &[usize]),
+    p: &[f64],
+    s: &[f64],
+    y: &mut [f64],
+) {
     // Tiles of rows, so that the partial sums stay in L1 while all diagonals pass.
-    const TILE: usize = 128;
+    const TILE: usize = 256;
     let mut lo = 0;
     while lo < n {
         let hi = (lo + TILE).min(n);
         let yt = &mut y[lo..hi];
         yt.iter_mut().for_each(|v| *v = 0.0);
-        for d in 0..2 * bw + 1 {
-            let md = &m[d * n + lo..d * n + hi];
-            let cd = &c[d * n + lo..d * n + hi];
-            // Column i + d − bw of row i sits at padded index i + d.
-            let pd = &p[lo + d..hi + d];
-            let sd = &s[lo + d..hi + d];
-            for ((((y, &mv), &cv), &pv), &sv) in yt.iter_mut().zip(md).zip(cd).zip(pd).zip(sd) {
-                *y += mv * pv + cv * sv;
+        for ((vals, offs), x) in [(m.0, m.1, p), (c.0, c.1, s)].map(|(v, o, x)| ((v, o), x)) {
+            for (k, &d) in offs.iter().enumerate() {
+                // Column i + d − bw of row i sits at padded index i + d.
+                let md = &vals[k * n + lo..k * n + hi];
+                let xd = &x[lo + d..hi + d];
+                for ((y, &mv), &xv) in yt.iter_mut().zip(md).zip(xd) {
+                    *y += mv * xv;
+                }
             }
         }
         lo = hi;
@@ -418,8 +449,15 @@ fn diag_madd(n: usize, bw: usize, m: &[f64], c: &[f64], p: &[f64], s: &[f64], y:
 /// [`diag_madd`] compiled for AVX2 (4-wide vectors), chosen at run time.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn diag_madd_avx2(n: usize, bw: usize, m: &[f64], c: &[f64], p: &[f64], s: &[f64], y: &mut [f64]) {
-    diag_madd(n, bw, m, c, p, s, y);
+fn diag_madd_avx2(
+    n: usize,
+    m: (&[f64], &[usize]),
+    c: (&[f64], &[usize]),
+    p: &[f64],
+    s: &[f64],
+    y: &mut [f64],
+) {
+    diag_madd(n, m, c, p, s, y);
 }
 
 /// Forward and backward band sweeps with a fixed padded bandwidth `B` on `z` (padded by `B`

@@ -1024,8 +1024,9 @@ impl LinearStepper {
         // Predictor (constant acceleration) and the two combinations for the mat-vec; the
         // previous step computes them with its update, in the same pass.
         if !self.predicted {
+            let pc = self.predictor_constants();
             for i in 0..n {
-                let (xs, vs, pv, sv) = self.predict(self.x[i], self.v[i], self.a[i], self.abar[i]);
+                let (xs, vs, pv, sv) = predict(&pc, self.x[i], self.v[i], self.a[i], self.abar[i]);
                 self.xs[i] = xs;
                 self.vs[i] = vs;
                 self.pv[i] = pv;
@@ -1173,21 +1174,35 @@ impl LinearStepper {
         }
 
         // Accept: update the state, and predict the next step in the same pass.
-        for i in 0..n {
-            let d = self.x1[i] - self.xs[i];
-            let a_new = self.a[i] + bp * d;
-            let v_new = self.vs[i] + gp * d;
-            let abar_new = (af * self.a[i] + (1.0 - af) * a_new - am * self.abar[i]) / (1.0 - am);
-            let x_new = self.x1[i];
-            self.v[i] = v_new;
-            self.abar[i] = abar_new;
-            self.a[i] = a_new;
-            self.x[i] = x_new;
-            let (xs, vs, pv, sv) = self.predict(x_new, v_new, a_new, abar_new);
-            self.xs[i] = xs;
-            self.vs[i] = vs;
-            self.pv[i] = pv;
-            self.sv[i] = sv;
+        {
+            let pc = self.predictor_constants();
+            let inv = 1.0 / (1.0 - am);
+            // Slices of one length, so that the loop runs without bounds checks (vectorized).
+            let x1 = &self.x1[..n];
+            let x = &mut self.x[..n];
+            let v = &mut self.v[..n];
+            let a = &mut self.a[..n];
+            let abar = &mut self.abar[..n];
+            let xs = &mut self.xs[..n];
+            let vs = &mut self.vs[..n];
+            let pv = &mut self.pv[..n];
+            let sv = &mut self.sv[..n];
+            for i in 0..n {
+                let d = x1[i] - xs[i];
+                let a_new = a[i] + bp * d;
+                let v_new = vs[i] + gp * d;
+                let abar_new = (af * a[i] + (1.0 - af) * a_new - am * abar[i]) * inv;
+                let x_new = x1[i];
+                v[i] = v_new;
+                abar[i] = abar_new;
+                a[i] = a_new;
+                x[i] = x_new;
+                let (p0, p1, p2, p3) = predict(&pc, x_new, v_new, a_new, abar_new);
+                xs[i] = p0;
+                vs[i] = p1;
+                pv[i] = p2;
+                sv[i] = p3;
+            }
         }
         self.predicted = true;
         self.t = t1;
@@ -1241,14 +1256,20 @@ impl LinearStepper {
         Ok(())
     }
 
-    /// Predictor of coordinate `i` (constant acceleration): `(x*, v*, β'x* − a, γ'x* − v*)`.
-    #[inline(always)]
-    fn predict(&self, x: f64, v: f64, a: f64, abar: f64) -> (f64, f64, f64, f64) {
+    /// Constants of [`predict`].
+    fn predictor_constants(&self) -> [f64; 9] {
         let (am, beta, gamma, h) = (self.alpha_m, self.beta, self.gamma, self.h);
-        let abar1 = (a - am * abar) / (1.0 - am);
-        let xs = x + h * v + h * h * ((0.5 - beta) * abar + beta * abar1);
-        let vs = v + h * ((1.0 - gamma) * abar + gamma * abar1);
-        (xs, vs, self.beta_p * xs - a, self.gamma_p * xs - vs)
+        [
+            1.0 / (1.0 - am),
+            am,
+            h,
+            h * h * (0.5 - beta),
+            h * h * beta,
+            h * (1.0 - gamma),
+            h * gamma,
+            self.beta_p,
+            self.gamma_p,
+        ]
     }
 
     /// The controller's measured signal at the candidate solution `x1`.
@@ -1346,6 +1367,17 @@ impl LinearStepper {
         }
         e
     }
+}
+
+/// Predictor of one coordinate (constant acceleration) with the constants of
+/// [`LinearStepper::predictor_constants`]: `(x*, v*, β'x* − a, γ'x* − v*)`.
+#[inline(always)]
+fn predict(c: &[f64; 9], x: f64, v: f64, a: f64, abar: f64) -> (f64, f64, f64, f64) {
+    let [inv, am, h, hh0, hh1, hg0, hg1, bp, gp] = *c;
+    let abar1 = (a - am * abar) * inv;
+    let xs = x + h * v + hh0 * abar + hh1 * abar1;
+    let vs = v + hg0 * abar + hg1 * abar1;
+    (xs, vs, bp * xs - a, gp * xs - vs)
 }
 
 /// Zeroes a column where it is below [`TRIM`] of its maximum and records the range.
