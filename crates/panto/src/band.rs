@@ -185,6 +185,31 @@ impl BandLdl {
         self.perm.as_deref()
     }
 
+    /// Padding that [`BandLdl::solve_padded`] needs on both sides of the vector.
+    pub(crate) fn padding(&self) -> usize {
+        self.bw
+    }
+
+    /// Solves in place on `z = [pad; b; pad]` with `pad = `[`BandLdl::padding`] entries on
+    /// each side (their values are overwritten), without copies, if the ordering is natural
+    /// and the band is one of the fixed widths; returns `false` (nothing done) otherwise.
+    pub(crate) fn solve_padded(&mut self, z: &mut [f64]) -> bool {
+        let n = self.n;
+        if self.perm.is_some() || self.bw != 8 || z.len() != n + 2 * self.bw {
+            return false;
+        }
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("fma") && std::arch::is_x86_feature_detected!("avx2")
+        {
+            z[..8].iter_mut().for_each(|v| *v = 0.0);
+            z[8 + n..].iter_mut().for_each(|v| *v = 0.0);
+            // SAFETY: the CPU supports FMA and AVX2 (checked just above).
+            unsafe { sweeps8_fma(n, &self.lc, &self.lr, &self.dinv, z) };
+            return true;
+        }
+        false
+    }
+
     /// Solves `A x = b` in place (natural ordering of `b`).
     pub(crate) fn solve(&mut self, b: &mut [f64]) {
         match self.bw {
@@ -375,6 +400,32 @@ impl DiagPair {
         }
     }
 
+    /// Padding of the vectors of [`DiagPair::apply_padded`] on each side.
+    pub(crate) fn padding(&self) -> usize {
+        self.bw
+    }
+
+    /// `out = M·p + C·s` with `p`, `s` given padded (`padding` zeros on each side) in the
+    /// natural ordering, without copies; returns `false` (nothing done) for a reordered band.
+    pub(crate) fn apply_padded(&mut self, p: &[f64], s: &[f64], out: &mut [f64]) -> bool {
+        let n = self.n;
+        if self.perm.is_some() || p.len() != n + 2 * self.bw || s.len() != p.len() {
+            return false;
+        }
+        let (m, c) = (
+            (&self.m[..], &self.m_off[..]),
+            (&self.c[..], &self.c_off[..]),
+        );
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (checked just above).
+            unsafe { diag_madd_avx2(n, m, c, p, s, out) };
+            return true;
+        }
+        diag_madd(n, m, c, p, s, out);
+        true
+    }
+
     /// `out = M·p + C·s` (natural ordering).
     pub(crate) fn apply(&mut self, p: &[f64], s: &[f64], out: &mut [f64]) {
         let (n, bw) = (self.n, self.bw);
@@ -517,10 +568,8 @@ fn sweeps8_fma(n: usize, lc: &[f64], lr: &[f64], dinv: &[f64], z: &mut [f64]) {
         acc = (-r[6]).mul_add(w6, acc);
         acc = (-r[7]).mul_add(w7, acc);
         (w0, w1, w2, w3, w4, w5, w6, w7) = (w1, w2, w3, w4, w5, w6, w7, acc);
-        z[B + i] = acc;
-    }
-    for (zi, &d) in z[B..B + n].iter_mut().zip(dinv) {
-        *zi *= d;
+        // The window keeps L⁻¹b; the vector gets D⁻¹L⁻¹b for the backward sweep.
+        z[B + i] = acc * dinv[i];
     }
     // Backward: w7 = x_{j+1}, w6 = x_{j+2}, …; c[k − 1] = L[j + k, j].
     let (mut w0, mut w1, mut w2, mut w3, mut w4, mut w5, mut w6, mut w7) =

@@ -310,9 +310,13 @@ pub struct LinearStepper {
     abar: Vec<f64>,
     xs: Vec<f64>,
     vs: Vec<f64>,
+    /// `β'x* − a` and `γ'x* − v*`, with `pv_pad` zeros on each side for the mat-vec.
     pv: Vec<f64>,
     sv: Vec<f64>,
+    pv_pad: usize,
+    /// The base solution `x_b`, with `xb_pad` entries on each side for the band solve.
     xb: Vec<f64>,
+    xb_pad: usize,
     x1: Vec<f64>,
     q_out: Vec<f64>,
     columns: Vec<Column>,
@@ -508,6 +512,11 @@ impl LinearStepper {
             _ => (0, 0),
         };
 
+        let pv_pad = diag.as_ref().map_or(0, DiagPair::padding);
+        let xb_pad = match &factor {
+            Factor::Band(b) => b.padding(),
+            Factor::Sparse(_) => 0,
+        };
         let mut me = Self {
             n,
             h,
@@ -544,9 +553,11 @@ impl LinearStepper {
             abar: vec![0.0; n],
             xs: vec![0.0; n],
             vs: vec![0.0; n],
-            pv: vec![0.0; n],
-            sv: vec![0.0; n],
-            xb: vec![0.0; n],
+            pv: vec![0.0; n + 2 * pv_pad],
+            sv: vec![0.0; n + 2 * pv_pad],
+            pv_pad,
+            xb: vec![0.0; n + 2 * xb_pad],
+            xb_pad,
             x1: vec![0.0; n],
             q_out: q_s.to_vec(),
             columns: Vec::new(),
@@ -966,7 +977,8 @@ impl LinearStepper {
         let m = self.solved.len();
         for a in 0..m {
             let ta = self.terms[self.solved[a]];
-            self.rhs_small[a] = ta.theta_star + ta.w.dot_diff(&self.xb, &self.xs);
+            let xb = &self.xb[self.xb_pad..self.xb_pad + self.n];
+            self.rhs_small[a] = ta.theta_star + ta.w.dot_diff(xb, &self.xs);
             for b in 0..m {
                 let tb = &self.terms[self.solved[b]];
                 let v = self.w_dot_z(&ta.w, &tb.u);
@@ -982,7 +994,8 @@ impl LinearStepper {
 
     /// Value of the functional `θ* + wᵀΔ` at the current solution.
     fn functional(&self, theta_star: f64, w: &SVec) -> f64 {
-        let mut v = theta_star + w.dot_diff(&self.xb, &self.xs);
+        let xb = &self.xb[self.xb_pad..self.xb_pad + self.n];
+        let mut v = theta_star + w.dot_diff(xb, &self.xs);
         for (a, &i) in self.solved.iter().enumerate() {
             v -= self.w_dot_z(w, &self.terms[i].u) * self.theta[a];
         }
@@ -991,7 +1004,8 @@ impl LinearStepper {
 
     /// `x1 = x_b − Σ θ·Z`.
     fn combine(&mut self) {
-        self.x1.copy_from_slice(&self.xb);
+        self.x1
+            .copy_from_slice(&self.xb[self.xb_pad..self.xb_pad + self.n]);
         self.coef.iter_mut().for_each(|c| *c = 0.0);
         for (a, &i) in self.solved.iter().enumerate() {
             let t = &self.terms[i];
@@ -1029,30 +1043,36 @@ impl LinearStepper {
                 let (xs, vs, pv, sv) = predict(&pc, self.x[i], self.v[i], self.a[i], self.abar[i]);
                 self.xs[i] = xs;
                 self.vs[i] = vs;
-                self.pv[i] = pv;
-                self.sv[i] = sv;
+                self.pv[self.pv_pad + i] = pv;
+                self.sv[self.pv_pad + i] = sv;
             }
         }
         self.predicted = false;
         // x_b = S0⁻¹ [M p + C s − f0 − e(t1)]: M and C in one fused pass (by diagonals in
         // the band ordering, or over the CSR pattern).
-        match &mut self.diag {
+        let (po, xo) = (self.pv_pad, self.xb_pad);
+        let done = match &mut self.diag {
             Some(d) => {
-                d.apply(&self.pv, &self.sv, &mut self.xb);
-                for (x, f) in self.xb.iter_mut().zip(&self.f0) {
+                let xb = &mut self.xb[xo..xo + n];
+                if !d.apply_padded(&self.pv, &self.sv, xb) {
+                    d.apply(&self.pv[po..po + n], &self.sv[po..po + n], xb);
+                }
+                for (x, f) in xb.iter_mut().zip(&self.f0) {
                     *x -= f;
                 }
+                true
             }
-            None => {
-                for i in 0..n {
-                    let mut acc = -self.f0[i];
-                    for k in self.row_ptr[i]..self.row_ptr[i + 1] {
-                        let c = self.col_idx[k];
-                        let [m, d] = self.mc[k];
-                        acc += m * self.pv[c] + d * self.sv[c];
-                    }
-                    self.xb[i] = acc;
+            None => false,
+        };
+        if !done {
+            for i in 0..n {
+                let mut acc = -self.f0[i];
+                for k in self.row_ptr[i]..self.row_ptr[i + 1] {
+                    let c = self.col_idx[k];
+                    let [m, d] = self.mc[k];
+                    acc += m * self.pv[po + c] + d * self.sv[po + c];
                 }
+                self.xb[xo + i] = acc;
             }
         }
         let mut bodies = [BodyState::default(); 8];
@@ -1062,10 +1082,27 @@ impl LinearStepper {
                 bodies[k] = body;
             }
             let u = &self.units[k];
-            self.xb[u.frame] +=
+            self.xb[xo + u.frame] +=
                 u.frame_stiffness * body.displacement + u.frame_damping * body.velocity;
         }
-        self.factor.solve(&mut self.xb).map_err(|e| match e {
+        let solved = match &mut self.factor {
+            Factor::Band(b) => b.solve_padded(&mut self.xb),
+            Factor::Sparse(_) => false,
+        };
+        let result = if solved {
+            if self.xb.iter().all(|v| v.is_finite()) {
+                Ok(())
+            } else {
+                Err(PantoError::Wire(AncfError::NonFinite {
+                    time: f64::NAN,
+                    step: 0,
+                    residual: f64::NAN,
+                }))
+            }
+        } else {
+            self.factor.solve(&mut self.xb[xo..xo + n])
+        };
+        result.map_err(|e| match e {
             PantoError::Wire(AncfError::NonFinite { .. }) => {
                 PantoError::Wire(AncfError::NonFinite {
                     time: t1,
@@ -1185,8 +1222,8 @@ impl LinearStepper {
             let abar = &mut self.abar[..n];
             let xs = &mut self.xs[..n];
             let vs = &mut self.vs[..n];
-            let pv = &mut self.pv[..n];
-            let sv = &mut self.sv[..n];
+            let pv = &mut self.pv[self.pv_pad..self.pv_pad + n];
+            let sv = &mut self.sv[self.pv_pad..self.pv_pad + n];
             for i in 0..n {
                 let d = x1[i] - xs[i];
                 let a_new = a[i] + bp * d;
