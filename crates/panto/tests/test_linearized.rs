@@ -241,3 +241,66 @@ fn catenary_slack_droppers_match_nonlinear() {
         "total slack steps {slack_li} (linearized) vs {slack_nl}"
     );
 }
+
+/// Controllers (vibration cancellation with actuator and saturation, proportional feedback
+/// on the contact force and on the strip displacement, both saturating) and a trailing
+/// pantograph: the linearized mode follows the nonlinear one on a short stretch.
+#[test]
+fn controllers_and_trailing_pantograph_match_nonlinear() {
+    use panto::config::TrailingPantograph;
+    use panto::controller::{ControlSpec, MeasuredSignal};
+    let controls = [
+        ControlSpec::Vc {
+            actuator_bandwidth_hz: Some(20.0),
+            saturation: Some(15.0),
+            lever_length: 1.0,
+        },
+        ControlSpec::TransferFunction {
+            num: vec![0.3],
+            den: vec![1.0],
+            input: MeasuredSignal::ContactForce,
+            actuator_bandwidth_hz: None,
+            saturation: Some(8.0),
+        },
+        ControlSpec::TransferFunction {
+            num: vec![-800.0],
+            den: vec![1.0],
+            input: MeasuredSignal::StripDisplacement,
+            actuator_bandwidth_hz: None,
+            saturation: Some(10.0),
+        },
+    ];
+    for control in controls {
+        let mut cfg = CaseConfig::paper2013(250.0);
+        cfg.body_vibration = BodyVibrationSpec::paper2013();
+        trolley(&mut cfg).element_length = 0.5;
+        cfg.x_start = 20.0;
+        cfg.x_end = Some(60.0);
+        cfg.control = control.clone();
+        cfg.trailing = vec![TrailingPantograph {
+            distance: 15.0,
+            pantograph: None,
+            control: None,
+            body_vibration: None,
+        }];
+        let (nl, li) = both(&cfg);
+        for (a, b, name) in [
+            (&nl.first, &li.first, "first"),
+            (&nl.trailing[0], &li.trailing[0], "trailing"),
+        ] {
+            let (m_nl, s_nl, _) = stats(&a.contact_force);
+            let (m_li, s_li, _) = stats(&b.contact_force);
+            assert!(
+                (s_li / s_nl - 1.0).abs() < 0.02 && (m_li / m_nl - 1.0).abs() < 0.01,
+                "{control:?} {name}: mean {m_li:.3}/{m_nl:.3}, std {s_li:.3}/{s_nl:.3}"
+            );
+            let (_, c_nl, _) = stats(&a.control_force);
+            let (_, c_li, _) = stats(&b.control_force);
+            assert!(
+                (c_li - c_nl).abs() <= 0.05 * c_nl.max(1e-3),
+                "{control:?} {name}: control-force std {c_li:.4} vs {c_nl:.4}"
+            );
+        }
+        assert_eq!(li.stats.factorizations - li.stats.static_factorizations, 1);
+    }
+}
