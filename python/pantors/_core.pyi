@@ -34,7 +34,10 @@ def run_case_json(config_json: str) -> tuple[dict[str, NDArray[np.float64]], str
     (n_out x n_holders), ``step_time`` and ``step_newton_iterations`` (one per step)) and
     the metadata as JSON text with the keys ``resolved``, ``stats``, ``warnings``,
     ``wall_time``, ``wave_speed``, ``support_positions``, ``holder_positions``,
-    ``n_dofs`` and ``version``.
+    ``n_dofs`` and ``version``. ``stats`` holds the solver counters, among them
+    ``factorizations`` (static and time loop), ``static_factorizations``,
+    ``back_substitutions`` and ``linearized`` (``solver.linearized``: one factorization in
+    the time loop, one back-substitution per step; docs/linearized.md).
 
     Raises:
         pantors.errors.ConfigError: the configuration is invalid.
