@@ -210,6 +210,32 @@ impl BandLdl {
         false
     }
 
+    /// Solves `A x = b` for a right-hand side that is zero before index `start` (a column
+    /// `A⁻¹e_j`), skipping the rows the solution does not reach: the forward sweep starts at
+    /// `start` and both sweeps stop once the values have stayed below `1e-24` of their
+    /// maximum for 32 rows (the columns decay geometrically along the wire; entries that
+    /// small are below round-off of the solution and are trimmed by the caller anyway).
+    /// Falls back to [`BandLdl::solve`] for a reordered or wider band.
+    pub(crate) fn solve_local(&mut self, b: &mut [f64], start: usize) {
+        let n = self.n;
+        #[cfg(target_arch = "x86_64")]
+        if self.perm.is_none()
+            && self.bw == 8
+            && b.len() == n
+            && start < n
+            && std::arch::is_x86_feature_detected!("fma")
+            && std::arch::is_x86_feature_detected!("avx2")
+        {
+            self.work.iter_mut().for_each(|v| *v = 0.0);
+            self.work[8..8 + n].copy_from_slice(b);
+            // SAFETY: the CPU supports FMA and AVX2 (checked just above).
+            unsafe { local_sweeps8_fma(n, &self.lc, &self.lr, &self.dinv, &mut self.work, start) };
+            b.copy_from_slice(&self.work[8..8 + n]);
+            return;
+        }
+        self.solve(b);
+    }
+
     /// Solves `A x = b` in place (natural ordering of `b`).
     pub(crate) fn solve(&mut self, b: &mut [f64]) {
         match self.bw {
@@ -586,5 +612,75 @@ fn sweeps8_fma(n: usize, lc: &[f64], lr: &[f64], dinv: &[f64], z: &mut [f64]) {
         acc = (-c[0]).mul_add(w7, acc);
         (w0, w1, w2, w3, w4, w5, w6, w7) = (w1, w2, w3, w4, w5, w6, w7, acc);
         z[B + j] = acc;
+    }
+}
+
+/// [`sweeps8_fma`] for a right-hand side that is zero before `start`, with early stops
+/// (see [`BandLdl::solve_local`]).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn local_sweeps8_fma(n: usize, lc: &[f64], lr: &[f64], dinv: &[f64], z: &mut [f64], start: usize) {
+    const B: usize = 8;
+    const QUIET: usize = 32;
+    const REL: f64 = 1e-24;
+    let (mut w0, mut w1, mut w2, mut w3, mut w4, mut w5, mut w6, mut w7) =
+        (0.0_f64, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    let mut max = 0.0_f64;
+    let mut quiet = 0;
+    let mut hi = n;
+    for i in start..n {
+        let r = &lr[i * B..i * B + B];
+        let mut acc = z[B + i];
+        acc = (-r[0]).mul_add(w0, acc);
+        acc = (-r[1]).mul_add(w1, acc);
+        acc = (-r[2]).mul_add(w2, acc);
+        acc = (-r[3]).mul_add(w3, acc);
+        acc = (-r[4]).mul_add(w4, acc);
+        acc = (-r[5]).mul_add(w5, acc);
+        acc = (-r[6]).mul_add(w6, acc);
+        acc = (-r[7]).mul_add(w7, acc);
+        (w0, w1, w2, w3, w4, w5, w6, w7) = (w1, w2, w3, w4, w5, w6, w7, acc);
+        z[B + i] = acc * dinv[i];
+        max = max.max(acc.abs());
+        quiet = if acc.abs() <= REL * max { quiet + 1 } else { 0 };
+        if quiet >= QUIET {
+            hi = i + 1;
+            break;
+        }
+    }
+    for v in &mut z[B + hi..B + n] {
+        *v = 0.0;
+    }
+    let (mut w0, mut w1, mut w2, mut w3, mut w4, mut w5, mut w6, mut w7) =
+        (0.0_f64, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    let mut max = 0.0_f64;
+    let mut quiet = 0;
+    let mut lo = 0;
+    for j in (0..hi).rev() {
+        let c = &lc[j * B..j * B + B];
+        let mut acc = z[B + j];
+        acc = (-c[7]).mul_add(w0, acc);
+        acc = (-c[6]).mul_add(w1, acc);
+        acc = (-c[5]).mul_add(w2, acc);
+        acc = (-c[4]).mul_add(w3, acc);
+        acc = (-c[3]).mul_add(w4, acc);
+        acc = (-c[2]).mul_add(w5, acc);
+        acc = (-c[1]).mul_add(w6, acc);
+        acc = (-c[0]).mul_add(w7, acc);
+        (w0, w1, w2, w3, w4, w5, w6, w7) = (w1, w2, w3, w4, w5, w6, w7, acc);
+        z[B + j] = acc;
+        max = max.max(acc.abs());
+        quiet = if j < start && acc.abs() <= REL * max {
+            quiet + 1
+        } else {
+            0
+        };
+        if quiet >= QUIET {
+            lo = j;
+            break;
+        }
+    }
+    for v in &mut z[B..B + lo] {
+        *v = 0.0;
     }
 }

@@ -110,6 +110,24 @@ enum Factor {
 }
 
 impl Factor {
+    /// A column solve: `b` is zero before `start`.
+    fn solve_column(&mut self, b: &mut [f64], start: usize) -> Result<(), PantoError> {
+        match self {
+            Factor::Band(f) => {
+                f.solve_local(b, start);
+                if b.iter().any(|v| !v.is_finite()) {
+                    return Err(PantoError::Wire(AncfError::NonFinite {
+                        time: f64::NAN,
+                        step: 0,
+                        residual: f64::NAN,
+                    }));
+                }
+                Ok(())
+            }
+            Factor::Sparse(lu) => Ok(lu.solve_in_place(b)?),
+        }
+    }
+
     fn solve(&mut self, b: &mut [f64]) -> Result<(), PantoError> {
         match self {
             Factor::Band(f) => {
@@ -702,7 +720,7 @@ impl LinearStepper {
         let c = &mut self.columns[col];
         c.data.iter_mut().for_each(|v| *v = 0.0);
         c.data[j] = 1.0;
-        self.factor.solve(&mut c.data)?;
+        self.factor.solve_column(&mut c.data, j)?;
         self.stats.back_substitutions += 1;
         self.stats.column_solves += 1;
         trim(c);
@@ -721,7 +739,8 @@ impl LinearStepper {
         for (&j, &g) in link.lin.dofs.iter().zip(&link.force_dir) {
             c.data[j] += g;
         }
-        self.factor.solve(&mut c.data)?;
+        let start = link.lin.dofs.iter().copied().min().unwrap_or(0);
+        self.factor.solve_column(&mut c.data, start)?;
         self.stats.back_substitutions += 1;
         self.stats.column_solves += 1;
         trim(c);
