@@ -245,6 +245,12 @@ PLAIN_SECTIONS: dict[str, dict[str, Field]] = {
         "increment_tolerance": _nonneg(
             1e-8, "m", "Newton increment test on the estimated position error (0 = off)"
         ),
+        "linearized": Field(
+            "bool",
+            False,
+            doc="linearized mode: wire linearized about its static state, droppers exact "
+            "(docs/linearized.md)",
+        ),
     },
     "output": {
         "interval": _pos(1e-3, "s", "output sampling interval (>= solver.dt)"),

@@ -2,8 +2,9 @@
 //!
 //! `cargo run --release -p panto --example paper_case -- 300 [vc] [dt] [element_length]`
 //!
-//! Environment: `CATENARY[=h]` (EN 50318 catenary), `SPANS` (spans of the trolley wire), `XEND` (end of the run, m), `TOL`,
-//! `FULL` (full Newton), `DUMP` (print the channels).
+//! Environment: `LINEAR=1` runs the linearized mode (`solver.linearized`), `NODRAG=1` sets
+//! the air drag to zero, `CATENARY[=h]` runs the catenary, `SPANS` sets the spans of the
+//! trolley wire, `XEND` (end of the run, m), `TOL`, `FULL` (full Newton), `DUMP`.
 
 use panto::body_vibration::BodyVibrationSpec;
 use panto::config::{CaseConfig, WireConfig};
@@ -59,8 +60,41 @@ fn main() {
     if std::env::var("FULL").is_ok() {
         cfg.solver.modified_newton = false;
     }
-    match panto::simulation::run_case(&cfg) {
-        Ok(out) => {
+    if std::env::var("LINEAR").is_ok_and(|s| s != "0") {
+        cfg.solver.linearized = true;
+    }
+    if std::env::var("NODRAG").is_ok() {
+        match &mut cfg.wire {
+            WireConfig::Trolley(w) => w.drag_coefficient = 0.0,
+            WireConfig::Catenary(c) => c.drag_coefficient = 0.0,
+            _ => {}
+        }
+    }
+    let t0 = std::time::Instant::now();
+    let mut best_block = f64::INFINITY;
+    let result = panto::simulation::Simulation::new(&cfg).and_then(|mut sim| {
+        let setup = t0.elapsed().as_secs_f64();
+        let t1 = std::time::Instant::now();
+        // Steps in blocks of 200: the fastest block shows the cost per step without the
+        // interference of other processes on a shared machine.
+        let n = sim.n_steps();
+        let mut k = 0;
+        while k < n {
+            let tb = std::time::Instant::now();
+            let m = 200.min(n - k);
+            for _ in 0..m {
+                sim.step()?;
+            }
+            k += m;
+            if m == 200 {
+                best_block = best_block.min(tb.elapsed().as_secs_f64() / 200.0);
+            }
+        }
+        let stepping = t1.elapsed().as_secs_f64();
+        Ok((sim.finish(), setup, stepping))
+    });
+    match result {
+        Ok((out, setup, stepping)) => {
             let f = &out.first.contact_force;
             let n = f.len() as f64;
             let mean = f.iter().sum::<f64>() / n;
@@ -91,6 +125,14 @@ fn main() {
                 sim_t / out.wall_time,
                 out.stats,
                 out.warnings
+            );
+            println!(
+                "setup (build + statics) {setup:.3} s, time loop {stepping:.3} s \
+                 (real-time factor of the time loop {:.2}, {:.2} us per step; \
+                 fastest block of 200 steps {:.2} us per step)",
+                sim_t / stepping,
+                1e6 * stepping / out.stats.steps.max(1) as f64,
+                1e6 * best_block
             );
         }
         Err(e) => {

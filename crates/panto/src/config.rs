@@ -106,6 +106,10 @@ pub struct SolverConfig {
     pub modified_newton: bool,
     /// Increment test of the Newton iteration, m (0 = residual test only).
     pub increment_tolerance: f64,
+    /// Linearized mode: the wire linearized about its static equilibrium (droppers still
+    /// able to go slack, pantographs and contact unchanged), one factorization for the run
+    /// and one back-substitution per step (see [`crate::linearized`]).
+    pub linearized: bool,
 }
 
 impl Default for SolverConfig {
@@ -120,6 +124,7 @@ impl Default for SolverConfig {
             max_iterations: d.max_iterations,
             modified_newton: d.modified_newton,
             increment_tolerance: d.increment_tolerance,
+            linearized: false,
         }
     }
 }

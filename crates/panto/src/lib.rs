@@ -1,9 +1,11 @@
 pub use ancf;
+mod band;
 pub mod body_vibration;
 pub mod config;
 pub mod controller;
 pub mod coupled;
 pub mod error;
+pub mod linearized;
 pub mod pantograph;
 pub mod rng;
 pub mod simulation;
