@@ -609,6 +609,82 @@ impl CableElement {
         }
     }
 
+    /// ADDS `ck·∂f/∂e + cv·∂f/∂ė` of the internal force plus the air drag (coefficient
+    /// `drag`, 0 for none) into `out`: the element's contribution to an iteration matrix.
+    ///
+    /// Same Jacobians as [`Self::internal_force_jacobian`] and [`Self::add_drag`], assembled
+    /// differently: the two are combined at each Gauss point into one 4×4 matrix `G` over
+    /// `(r′, r″)`, and `Bᵀ G B` is expanded by hand. `B` maps the nodal vectors through the
+    /// scalars `S′_i`, `S″_i` (the x and z components do not mix), so entry
+    /// `(2i + α, 2j + β)` is `Σ_{p,q} c_p(i) G[(p, α), (q, β)] c_q(j)` with `c = (S′, S″)`:
+    /// about a fifth of the work of the general products, and the damping matrix is
+    /// not formed when `cv = 0` (statics).
+    #[allow(clippy::too_many_arguments)]
+    pub fn add_scaled_jacobian(
+        &self,
+        sec: &CableSection,
+        drag: f64,
+        ck: f64,
+        cv: f64,
+        e: &[f64; 8],
+        ed: &[f64; 8],
+        out: &mut Mat8,
+    ) {
+        let (ea, ei) = (sec.axial_stiffness, sec.bending_stiffness);
+        let (da, di) = (sec.axial_damping, sec.bending_damping);
+        let e8 = Vec8::from_column_slice(e);
+        let ed8 = Vec8::from_column_slice(ed);
+        for gp in &self.gauss {
+            let w = gp.b * e8;
+            let v = gp.b * ed8;
+            let p = point_strain(&w);
+            let eps_dot = p.d_eps.dot(&v);
+            let kap_dot = p.d_kappa.dot(&v);
+            let ee = p.d_eps * p.d_eps.transpose();
+            let kk = p.d_kappa * p.d_kappa.transpose();
+            let mut g = (ee * da + kk * di) * cv;
+            if ck != 0.0 {
+                let (he, hk) = point_hessians(&w);
+                let n = ea * p.eps + da * eps_dot;
+                let m = ei * p.kappa + di * kap_dot;
+                g += (ee * ea
+                    + he * n
+                    + (p.d_eps * (he * v).transpose()) * da
+                    + kk * ei
+                    + hk * m
+                    + (p.d_kappa * (hk * v).transpose()) * di)
+                    * ck;
+            }
+            g *= gp.ds;
+            let (d1, d2) = (&gp.d1, &gp.d2);
+            for alpha in 0..2 {
+                for beta in 0..2 {
+                    let h = [
+                        [g[(alpha, beta)], g[(alpha, 2 + beta)]],
+                        [g[(2 + alpha, beta)], g[(2 + alpha, 2 + beta)]],
+                    ];
+                    for i in 0..4 {
+                        let t0 = d1[i] * h[0][0] + d2[i] * h[1][0];
+                        let t1 = d1[i] * h[0][1] + d2[i] * h[1][1];
+                        for j in 0..4 {
+                            out[(2 * i + alpha, 2 * j + beta)] += t0 * d1[j] + t1 * d2[j];
+                        }
+                    }
+                }
+            }
+            if drag > 0.0 && cv != 0.0 {
+                let sh = &gp.s;
+                let zd = sh[0] * ed[1] + sh[1] * ed[3] + sh[2] * ed[5] + sh[3] * ed[7];
+                let dp = cv * 2.0 * drag * zd.abs() * gp.ds;
+                for i in 0..4 {
+                    for j in 0..4 {
+                        out[(2 * i + 1, 2 * j + 1)] += dp * (sh[i] * sh[j]);
+                    }
+                }
+            }
+        }
+    }
+
     /// Quadratic air drag resisting the vertical velocity of the wire.
     ///
     /// The drag force per unit reference length is `coeff·|ż|·ż` opposing `ż`, with

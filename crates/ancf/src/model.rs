@@ -803,24 +803,26 @@ impl Model {
         values: &mut [f64],
     ) -> Result<()> {
         let layout = self.layout(values.len())?;
-        let mut fe = Vec8::zeros();
         let mut ke = Mat8::zeros();
-        let mut ce = Mat8::zeros();
         for (w, pos) in self.wires.iter().zip(&layout.elements) {
             let sec = &w.spec.section;
             let drag = w.spec.drag_coefficient;
             for (i, el) in w.elements.iter().enumerate() {
                 let o = w.offset + 4 * i;
-                let e = Vec8::from_column_slice(&q[o..o + 8]);
-                let ed = Vec8::from_column_slice(&v[o..o + 8]);
-                el.internal_force_jacobian(sec, &e, &ed, &mut fe, &mut ke, &mut ce);
-                if drag > 0.0 {
-                    el.add_drag(drag, &ed, &mut fe, Some(&mut ce));
-                }
+                let e: &[f64; 8] = q
+                    .get(o..o + 8)
+                    .and_then(|x| x.try_into().ok())
+                    .ok_or_else(|| AncfError::InvalidModel("state vector too short".into()))?;
+                let ed: &[f64; 8] = v
+                    .get(o..o + 8)
+                    .and_then(|x| x.try_into().ok())
+                    .ok_or_else(|| AncfError::InvalidModel("velocity vector too short".into()))?;
+                ke.fill(0.0);
+                el.add_scaled_jacobian(sec, drag, ck, cv, e, ed, &mut ke);
                 let p = &pos[i];
                 for c in 0..8 {
                     for r in 0..8 {
-                        values[p[8 * c + r]] += ck * ke[(r, c)] + cv * ce[(r, c)];
+                        values[p[8 * c + r]] += ke[(r, c)];
                     }
                 }
             }

@@ -489,3 +489,27 @@ fn elastica_reference_matches_published_values() {
     assert!(h < v * v, "shortening is second order: {h}");
     assert_eq!(common::elastica::elastica_tip(0.0), (0.0, 0.0));
 }
+
+// Reference: `internal_force_jacobian` and `add_drag` (themselves checked against central
+// differences above), combined as ck·K + cv·C. The two routines group the same products
+// differently, so agreement to round-off (1e-12 of the largest entry) is expected.
+#[test]
+fn scaled_jacobian_matches_the_separate_jacobians() {
+    let (el, e, ed) = generic_state();
+    let sec = paper_section();
+    let drag = 0.9;
+    let (e8, ed8): ([f64; 8], [f64; 8]) = (e.into(), ed.into());
+    for &(ck, cv) in &[(1.0, 0.0), (0.0, 1.0), (1.0, 3.7e3), (2.5, -0.4)] {
+        let (mut f, mut k, mut c) = (Vec8::zeros(), Mat8::zeros(), Mat8::zeros());
+        el.internal_force_jacobian(&sec, &e, &ed, &mut f, &mut k, &mut c);
+        el.add_drag(drag, &ed, &mut f, Some(&mut c));
+        let reference = k * ck + c * cv;
+        let mut scaled = Mat8::zeros();
+        el.add_scaled_jacobian(&sec, drag, ck, cv, &e8, &ed8, &mut scaled);
+        let err = max_abs(&(scaled - reference)) / max_abs(&reference);
+        assert!(
+            err <= 1e-12,
+            "ck = {ck}, cv = {cv}: relative difference {err:e}"
+        );
+    }
+}
