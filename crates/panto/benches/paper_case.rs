@@ -1,8 +1,8 @@
 //! Benchmark of a whole paper case: the 2 × 50 m trolley wire (0.25 m elements) with the
 //! paper's pantograph at 300 km/h, random-sine car-body vibration (3 mm, 0.5–16 Hz, seed 1),
 //! default solver settings (dt = 0.2 ms), once without control and once with vibration
-//! cancellation (`vc`), and in the linearized mode (`solver.linearized`) at 0.2 ms and at the
-//! acceptance setting 0.1 ms. Each iteration is one `panto::simulation::run_case`: model
+//! cancellation (`vc`); without control at issue 7's acceptance setting dt = 0.1 ms; and in
+//! the linearized mode (`solver.linearized`) at 0.2 ms and 0.1 ms. Each iteration is one `panto::simulation::run_case`: model
 //! build, static solves and 6 000 (12 000) time steps.
 //!
 //! `cargo bench -p panto --bench paper_case`
@@ -20,9 +20,8 @@ use panto::controller::ControlSpec;
 use panto::simulation::{run_case, RunStats, Simulation};
 
 fn linearized(dt: f64) -> CaseConfig {
-    let mut cfg = paper_case(false);
+    let mut cfg = with_dt(paper_case(false), dt);
     cfg.solver.linearized = true;
-    cfg.solver.dt = dt;
     cfg
 }
 
@@ -36,6 +35,12 @@ fn paper_case(vc: bool) -> CaseConfig {
             lever_length: 1.0,
         };
     }
+    cfg
+}
+
+/// `cfg` with the time step `dt`, s (issue 7's acceptance case uses 1e-4 s).
+fn with_dt(mut cfg: CaseConfig, dt: f64) -> CaseConfig {
+    cfg.solver.dt = dt;
     cfg
 }
 
@@ -97,6 +102,7 @@ fn main() {
     let cases = [
         ("control_none", paper_case(false)),
         ("vc", paper_case(true)),
+        ("control_none_dt1e-4", with_dt(paper_case(false), 1e-4)),
         ("linearized", linearized(2e-4)),
         ("linearized_dt1e-4", linearized(1e-4)),
     ];
@@ -137,7 +143,7 @@ fn main() {
 
     eprintln!();
     eprintln!(
-        "=== paper case at 300 km/h, 0.25 m elements, dt = 0.2 ms (linearized_dt1e-4: 0.1 ms) ==="
+        "=== paper case at 300 km/h, 0.25 m elements, dt = 0.2 ms (cases *_dt1e-4: 0.1 ms) ==="
     );
     for (((name, _), cal), record) in cases.iter().zip(&calibrations).zip(&runs) {
         let wall = median(record.wall.clone());
