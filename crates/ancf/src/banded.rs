@@ -237,24 +237,7 @@ fn symmetric_adjacency(pattern: &SparsityPattern) -> (Vec<usize>, Vec<usize>) {
             }
         }
     }
-    let mut ptr = Vec::with_capacity(n + 1);
-    ptr.push(0usize);
-    let mut write = 0usize;
-    for v in 0..n {
-        let (lo, hi) = (start[v], start[v + 1]);
-        adj[lo..hi].sort_unstable();
-        let mut last = usize::MAX;
-        for read in lo..hi {
-            let w = adj[read];
-            if w != last {
-                adj[write] = w;
-                write += 1;
-                last = w;
-            }
-        }
-        ptr.push(write);
-    }
-    adj.truncate(write);
+    let ptr = crate::sparse::sort_dedup_lists(&start, &mut adj);
     (ptr, adj)
 }
 

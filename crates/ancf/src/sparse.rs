@@ -176,25 +176,7 @@ impl SparsityPattern {
             next[c] += 1;
         }
 
-        // Sort and deduplicate each column, compacting in place.
-        let mut col_ptr = Vec::with_capacity(n + 1);
-        col_ptr.push(0usize);
-        let mut write = 0usize;
-        for j in 0..n {
-            let (lo, hi) = (start[j], start[j + 1]);
-            rows[lo..hi].sort_unstable();
-            let mut last = usize::MAX;
-            for read in lo..hi {
-                let r = rows[read];
-                if r != last {
-                    rows[write] = r;
-                    write += 1;
-                    last = r;
-                }
-            }
-            col_ptr.push(write);
-        }
-        rows.truncate(write);
+        let col_ptr = sort_dedup_lists(&start, &mut rows);
         rows.shrink_to_fit();
 
         Ok(Self {
@@ -238,6 +220,30 @@ impl SparsityPattern {
             .ok()
             .map(|k| lo + k)
     }
+}
+
+/// Sorts and deduplicates each list `items[start[k]..start[k + 1]]`, compacts them in place
+/// (`items` is truncated) and returns the new list boundaries (length `start.len()`).
+pub(crate) fn sort_dedup_lists(start: &[usize], items: &mut Vec<usize>) -> Vec<usize> {
+    let mut ptr = Vec::with_capacity(start.len());
+    ptr.push(0usize);
+    let mut write = 0usize;
+    for w in start.windows(2) {
+        let (lo, hi) = (w[0], w[1]);
+        items[lo..hi].sort_unstable();
+        let mut last = usize::MAX;
+        for read in lo..hi {
+            let v = items[read];
+            if v != last {
+                items[write] = v;
+                write += 1;
+                last = v;
+            }
+        }
+        ptr.push(write);
+    }
+    items.truncate(write);
+    ptr
 }
 
 /// Counters of the work done by a [`SparseLu`].
