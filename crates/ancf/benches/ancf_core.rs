@@ -26,18 +26,9 @@ use ancf::{
 };
 use criterion::Criterion;
 
-/// Generalized-α coefficients of the iteration matrix `β'·M + γ'·C + K` for `settings`
-/// (the same formulas as `ancf::dynamics`).
+/// `(β', γ')` of the iteration matrix `β'·M + γ'·C + K` for `settings`.
 fn iteration_coefficients(settings: &DynamicSettings) -> (f64, f64) {
-    let rho = settings.rho_inf;
-    let alpha_m = (2.0 * rho - 1.0) / (rho + 1.0);
-    let alpha_f = rho / (rho + 1.0);
-    let gamma = 0.5 + alpha_f - alpha_m;
-    let beta = 0.25 * (gamma + 0.5) * (gamma + 0.5);
-    let h = settings.dt;
-    let beta_p = (1.0 - alpha_m) / (h * h * beta * (1.0 - alpha_f));
-    let gamma_p = gamma / (h * beta);
-    (beta_p, gamma_p)
+    ancf::AlphaParameters::new(settings.rho_inf).iteration_coefficients(settings.dt)
 }
 
 /// Zeroes the rows and columns of the fixed coordinates and puts 1 on their diagonal, as

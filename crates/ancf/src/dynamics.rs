@@ -237,6 +237,45 @@ impl MassOperator {
     }
 }
 
+/// The parameters of the generalized-α method for a spectral radius `ρ∞` (module
+/// documentation): `α_m = (2ρ∞ − 1)/(ρ∞ + 1)`, `α_f = ρ∞/(ρ∞ + 1)`, `γ = ½ + α_f − α_m`,
+/// `β = ¼(γ + ½)²`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AlphaParameters {
+    /// `α_m`.
+    pub alpha_m: f64,
+    /// `α_f`.
+    pub alpha_f: f64,
+    /// `β`.
+    pub beta: f64,
+    /// `γ`.
+    pub gamma: f64,
+}
+
+impl AlphaParameters {
+    /// The parameters for the spectral radius at infinite frequency `rho_inf` (in [0, 1]).
+    pub fn new(rho_inf: f64) -> Self {
+        let rho = rho_inf;
+        let alpha_m = (2.0 * rho - 1.0) / (rho + 1.0);
+        let alpha_f = rho / (rho + 1.0);
+        let gamma = 0.5 + alpha_f - alpha_m;
+        let beta = 0.25 * (gamma + 0.5) * (gamma + 0.5);
+        Self {
+            alpha_m,
+            alpha_f,
+            beta,
+            gamma,
+        }
+    }
+
+    /// `(β', γ')` of the iteration matrix `β'·M + γ'·C + K` for a step `h`, s:
+    /// `β' = (1 − α_m)/(h²β(1 − α_f))`, `γ' = γ/(hβ)`.
+    pub fn iteration_coefficients(&self, h: f64) -> (f64, f64) {
+        let beta_p = (1.0 - self.alpha_m) / (h * h * self.beta * (1.0 - self.alpha_f));
+        (beta_p, self.gamma / (h * self.beta))
+    }
+}
+
 /// The integrator's state and work arrays.
 pub struct GeneralizedAlpha {
     settings: DynamicSettings,
@@ -279,11 +318,12 @@ impl GeneralizedAlpha {
     /// Prepares the integrator for `system`: parameters, symbolic factorization, buffers.
     pub fn new<S: DynamicSystem>(system: &S, settings: DynamicSettings) -> Result<Self> {
         settings.validate()?;
-        let rho = settings.rho_inf;
-        let alpha_m = (2.0 * rho - 1.0) / (rho + 1.0);
-        let alpha_f = rho / (rho + 1.0);
-        let gamma = 0.5 + alpha_f - alpha_m;
-        let beta = 0.25 * (gamma + 0.5) * (gamma + 0.5);
+        let AlphaParameters {
+            alpha_m,
+            alpha_f,
+            beta,
+            gamma,
+        } = AlphaParameters::new(settings.rho_inf);
         let n = system.n_dofs();
         let pattern = system.pattern();
         if pattern.n() != n || system.mass_values().len() != pattern.nnz() {
@@ -406,8 +446,8 @@ impl GeneralizedAlpha {
     ) -> Result<usize> {
         let (am, af, beta, gamma) = (self.alpha_m, self.alpha_f, self.beta, self.gamma);
         let t1 = self.t + h;
-        let beta_p = (1.0 - am) / (h * h * beta * (1.0 - af));
-        let gamma_p = gamma / (h * beta);
+        let (beta_p, gamma_p) =
+            AlphaParameters::new(self.settings.rho_inf).iteration_coefficients(h);
         let inv_1am = 1.0 / (1.0 - am);
         let (cq0, cq1) = (h * h * (0.5 - beta), h * h * beta);
         let (cv0, cv1) = (h * (1.0 - gamma), h * gamma);

@@ -21,7 +21,7 @@ pub mod system;
 pub mod wire_system;
 
 pub use catenary::{Catenary, CatenaryBuildReport, CatenaryParams, WireSectionParams};
-pub use dynamics::{DynamicSettings, GeneralizedAlpha};
+pub use dynamics::{AlphaParameters, DynamicSettings, GeneralizedAlpha};
 pub use element::{CableElement, CableSection};
 pub use error::{AncfError, Result};
 pub use model::{LinkSpec, LinkTop, Located, Model, WireEnd, WirePoint, WireSpec};
