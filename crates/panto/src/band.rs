@@ -365,6 +365,13 @@ pub(crate) struct DiagPair {
     m_off: Vec<usize>,
     c: Vec<f64>,
     c_off: Vec<usize>,
+    /// The same diagonals (those of `M`, then those of `C`) interleaved by groups of
+    /// [`GROUP`] rows: `blk[((g·nd + k)·GROUP + r)] = diagonal k at row g·GROUP + r`, so
+    /// that one group's accumulators stay in registers while one contiguous stream of
+    /// values passes (complete groups only; the last rows use `m`, `c`).
+    blk: Vec<f64>,
+    /// Offsets of `blk`'s diagonals (`m_off`, then `c_off`).
+    off: Vec<usize>,
     perm: Option<Vec<usize>>,
     p: Vec<f64>,
     s: Vec<f64>,
@@ -412,6 +419,21 @@ impl DiagPair {
         };
         let (m, m_off) = compact(m);
         let (c, c_off) = compact(c);
+        let off: Vec<usize> = m_off.iter().chain(&c_off).copied().collect();
+        let nd = off.len();
+        let ng = n / GROUP;
+        let mut blk = vec![0.0; ng * nd * GROUP];
+        for g in 0..ng {
+            for k in 0..nd {
+                let (vals, kk) = if k < m_off.len() {
+                    (&m, k)
+                } else {
+                    (&c, k - m_off.len())
+                };
+                let src = &vals[kk * n + g * GROUP..kk * n + (g + 1) * GROUP];
+                blk[(g * nd + k) * GROUP..(g * nd + k + 1) * GROUP].copy_from_slice(src);
+            }
+        }
         Self {
             n,
             bw,
@@ -419,6 +441,8 @@ impl DiagPair {
             m_off,
             c,
             c_off,
+            blk,
+            off,
             perm: perm.map(<[usize]>::to_vec),
             p: vec![0.0; n + 2 * bw],
             s: vec![0.0; n + 2 * bw],
@@ -431,25 +455,55 @@ impl DiagPair {
         self.bw
     }
 
-    /// `out = M·p + C·s` with `p`, `s` given padded (`padding` zeros on each side) in the
-    /// natural ordering, without copies; returns `false` (nothing done) for a reordered band.
-    pub(crate) fn apply_padded(&mut self, p: &[f64], s: &[f64], out: &mut [f64]) -> bool {
+    /// `out = M·p + C·s − f0` with `p`, `s` given padded (`padding` zeros on each side) in
+    /// the natural ordering, without copies; returns `false` (nothing done) for a reordered
+    /// band or mismatched lengths.
+    pub(crate) fn apply_padded(
+        &mut self,
+        p: &[f64],
+        s: &[f64],
+        f0: &[f64],
+        out: &mut [f64],
+    ) -> bool {
         let n = self.n;
-        if self.perm.is_some() || p.len() != n + 2 * self.bw || s.len() != p.len() {
+        if self.perm.is_some()
+            || p.len() != n + 2 * self.bw
+            || s.len() != p.len()
+            || f0.len() != n
+            || out.len() != n
+        {
             return false;
         }
+        self.madd(p, s, Some(f0), out);
+        true
+    }
+
+    /// `y = M·p + C·s (− f0)` on padded `p`, `s` of length `n + 2·bw` and `y` of length `n`
+    /// (checked by the callers).
+    fn madd(&self, p: &[f64], s: &[f64], f0: Option<&[f64]>, y: &mut [f64]) {
+        let n = self.n;
         let (m, c) = (
             (&self.m[..], &self.m_off[..]),
             (&self.c[..], &self.c_off[..]),
         );
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU supports AVX2 (checked just above).
-            unsafe { diag_madd_avx2(n, m, c, p, s, out) };
-            return true;
+            let done = n / GROUP * GROUP;
+            // SAFETY: the CPU supports AVX2 (checked just above); the lengths are those the
+            // kernel requires (`p`, `s`: `n + 2·bw` with every offset ≤ 2·bw; `blk` holds
+            // the complete groups; `y`, `f0`: `n`).
+            unsafe { diag_groups_avx2(n, self.m_off.len(), &self.off, &self.blk, p, s, f0, y) };
+            for (i, yi) in y.iter_mut().enumerate().take(n).skip(done) {
+                *yi = diag_row(i, n, m, c, p, s) - f0.map_or(0.0, |f| f[i]);
+            }
+            return;
         }
-        diag_madd(n, m, c, p, s, out);
-        true
+        diag_madd(n, m, c, p, s, y);
+        if let Some(f0) = f0 {
+            for (v, f) in y.iter_mut().zip(f0) {
+                *v -= f;
+            }
+        }
     }
 
     /// `out = M·p + C·s` (natural ordering).
@@ -467,19 +521,9 @@ impl DiagPair {
                 self.s[bw..bw + n].copy_from_slice(s);
             }
         }
-        let (m, c) = (
-            (&self.m[..], &self.m_off[..]),
-            (&self.c[..], &self.c_off[..]),
-        );
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU supports AVX2 (checked just above).
-            unsafe { diag_madd_avx2(n, m, c, &self.p, &self.s, &mut self.y) };
-        } else {
-            diag_madd(n, m, c, &self.p, &self.s, &mut self.y);
-        }
-        #[cfg(not(target_arch = "x86_64"))]
-        diag_madd(n, m, c, &self.p, &self.s, &mut self.y);
+        let mut y = std::mem::take(&mut self.y);
+        self.madd(&self.p, &self.s, None, &mut y);
+        self.y = y;
         match &self.perm {
             Some(pm) => {
                 for (i, &o) in pm.iter().enumerate() {
@@ -492,8 +536,7 @@ impl DiagPair {
 }
 
 /// `y = Σ_d M_d ∘ p_d + Σ_d C_d ∘ s_d` over the stored diagonals (plain loops the compiler
-/// vectorizes); `m = (values, offsets)`, likewise `c`.
-#[inline(always)]
+/// vectorizes; the portable version); `m = (values, offsets)`, likewise `c`.
 fn diag_madd(
     n: usize,
     m: (&[f64], &[usize]),
@@ -523,18 +566,101 @@ fn diag_madd(
     }
 }
 
-/// [`diag_madd`] compiled for AVX2 (4-wide vectors), chosen at run time.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn diag_madd_avx2(
+/// Rows per group of [`DiagPair`]'s interleaved storage (four AVX2 vectors).
+const GROUP: usize = 16;
+
+/// Row `i` of `M·p + C·s` in the order of [`diag_madd`] (the rows after the last group).
+fn diag_row(
+    i: usize,
     n: usize,
     m: (&[f64], &[usize]),
     c: (&[f64], &[usize]),
     p: &[f64],
     s: &[f64],
+) -> f64 {
+    let mut acc = 0.0;
+    for (k, &d) in m.1.iter().enumerate() {
+        acc += m.0[k * n + i] * p[i + d];
+    }
+    for (k, &d) in c.1.iter().enumerate() {
+        acc += c.0[k * n + i] * s[i + d];
+    }
+    acc
+}
+
+/// `y = M·p + C·s (− f0)` for the complete groups of [`GROUP`] rows: per group, four
+/// accumulators in registers and one pass over the group's interleaved diagonals (`nm` of
+/// `M` on `p`, then those of `C` on `s`), each row summed in the same order as
+/// [`diag_madd`] (a product, then a sum: the same round-off).
+///
+/// # Safety
+/// The CPU supports AVX2; `p.len() = s.len() ≥ n + max(off)`, `blk.len() ≥
+/// (n / GROUP)·off.len()·GROUP`, `y.len() ≥ n`, and `f0.len() ≥ n` if given.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn diag_groups_avx2(
+    n: usize,
+    nm: usize,
+    off: &[usize],
+    blk: &[f64],
+    p: &[f64],
+    s: &[f64],
+    f0: Option<&[f64]>,
     y: &mut [f64],
 ) {
-    diag_madd(n, m, c, p, s, y);
+    use std::arch::x86_64::{
+        _mm256_add_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_setzero_pd, _mm256_storeu_pd,
+        _mm256_sub_pd,
+    };
+    let nd = off.len();
+    let ng = n / GROUP;
+    debug_assert!(blk.len() >= ng * nd * GROUP && y.len() >= n && s.len() == p.len());
+    debug_assert!(off.iter().all(|&d| n + d <= p.len()));
+    let (m_off, c_off) = off.split_at(nm.min(nd));
+    let (pp, sp, bp) = (p.as_ptr(), s.as_ptr(), blk.as_ptr());
+    for g in 0..ng {
+        let r0 = g * GROUP;
+        let mut a = [_mm256_setzero_pd(); 4];
+        // SAFETY (all loads): row r0 + 15 < n and offset d: index r0 + 15 + d < n + d ≤
+        // len of p, s; the group's values end at (g + 1)·nd·GROUP ≤ blk.len().
+        let mut v = unsafe { bp.add(g * nd * GROUP) };
+        // One diagonal at offset `d` on the vector at `x` (a macro, not a closure, so that
+        // it is compiled with the function's target features).
+        macro_rules! diagonal {
+            ($x:expr, $d:expr) => {
+                for (j, aj) in a.iter_mut().enumerate() {
+                    // SAFETY: see above.
+                    let (mv, xv) = unsafe {
+                        (
+                            _mm256_loadu_pd(v.add(4 * j)),
+                            _mm256_loadu_pd($x.add(r0 + $d + 4 * j)),
+                        )
+                    };
+                    *aj = _mm256_add_pd(*aj, _mm256_mul_pd(mv, xv));
+                }
+                // SAFETY: stays within the group's values (or one past their end).
+                v = unsafe { v.add(GROUP) };
+            };
+        }
+        for &d in m_off {
+            diagonal!(pp, d);
+        }
+        for &d in c_off {
+            diagonal!(sp, d);
+        }
+        for (j, aj) in a.iter().enumerate() {
+            let i = r0 + 4 * j;
+            // SAFETY: i + 3 < n ≤ y.len() (and ≤ f0.len()).
+            unsafe {
+                let r = match f0 {
+                    Some(f) => _mm256_sub_pd(*aj, _mm256_loadu_pd(f.as_ptr().add(i))),
+                    None => *aj,
+                };
+                _mm256_storeu_pd(y.as_mut_ptr().add(i), r);
+            }
+        }
+    }
 }
 
 /// Forward and backward band sweeps with a fixed padded bandwidth `B` on `z` (padded by `B`
@@ -580,38 +706,89 @@ fn sweeps_avx2<const B: usize>(n: usize, lc: &[f64], lr: &[f64], dinv: &[f64], z
 #[target_feature(enable = "avx2,fma")]
 fn sweeps8_fma(n: usize, lc: &[f64], lr: &[f64], dinv: &[f64], z: &mut [f64]) {
     const B: usize = 8;
+    let (lr, lc, dinv, z) = (&lr[..n * B], &lc[..n * B], &dinv[..n], &mut z[B..B + n]);
+    // One row of the forward sweep: `r` its entries, `zi` its value, `w0` (oldest) … `w7`
+    // (newest) the window; the result replaces the oldest, so that the caller rotates the
+    // names instead of moving the values (eight rows per pass of the unrolled loop).
+    macro_rules! fwd {
+        ($r:expr, $zi:expr, $d:expr, $w0:ident, $w1:ident, $w2:ident, $w3:ident,
+         $w4:ident, $w5:ident, $w6:ident, $w7:ident) => {{
+            let r = $r;
+            let mut acc = *$zi;
+            acc = (-r[0]).mul_add($w0, acc);
+            acc = (-r[1]).mul_add($w1, acc);
+            acc = (-r[2]).mul_add($w2, acc);
+            acc = (-r[3]).mul_add($w3, acc);
+            acc = (-r[4]).mul_add($w4, acc);
+            acc = (-r[5]).mul_add($w5, acc);
+            acc = (-r[6]).mul_add($w6, acc);
+            acc = (-r[7]).mul_add($w7, acc);
+            $w0 = acc;
+            // The window keeps L⁻¹b; the vector gets D⁻¹L⁻¹b for the backward sweep.
+            *$zi = acc * $d;
+        }};
+    }
+    // Backward: `w7` = x_{j+1}, `w6` = x_{j+2}, …; c[k − 1] = L[j + k, j].
+    macro_rules! bwd {
+        ($c:expr, $zj:expr, $w0:ident, $w1:ident, $w2:ident, $w3:ident,
+         $w4:ident, $w5:ident, $w6:ident, $w7:ident) => {{
+            let c = $c;
+            let mut acc = *$zj;
+            acc = (-c[7]).mul_add($w0, acc);
+            acc = (-c[6]).mul_add($w1, acc);
+            acc = (-c[5]).mul_add($w2, acc);
+            acc = (-c[4]).mul_add($w3, acc);
+            acc = (-c[3]).mul_add($w4, acc);
+            acc = (-c[2]).mul_add($w5, acc);
+            acc = (-c[1]).mul_add($w6, acc);
+            acc = (-c[0]).mul_add($w7, acc);
+            $w0 = acc;
+            *$zj = acc;
+        }};
+    }
     // Eight named locals (not an array, which the compiler would shift through memory).
     let (mut w0, mut w1, mut w2, mut w3, mut w4, mut w5, mut w6, mut w7) =
         (0.0_f64, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
-    for (i, r) in lr.chunks_exact(B).enumerate().take(n) {
-        let mut acc = z[B + i];
-        acc = (-r[0]).mul_add(w0, acc);
-        acc = (-r[1]).mul_add(w1, acc);
-        acc = (-r[2]).mul_add(w2, acc);
-        acc = (-r[3]).mul_add(w3, acc);
-        acc = (-r[4]).mul_add(w4, acc);
-        acc = (-r[5]).mul_add(w5, acc);
-        acc = (-r[6]).mul_add(w6, acc);
-        acc = (-r[7]).mul_add(w7, acc);
-        (w0, w1, w2, w3, w4, w5, w6, w7) = (w1, w2, w3, w4, w5, w6, w7, acc);
-        // The window keeps L⁻¹b; the vector gets D⁻¹L⁻¹b for the backward sweep.
-        z[B + i] = acc * dinv[i];
+    let rows = lr.chunks_exact(8 * B);
+    let tail = rows.remainder();
+    let zs = z.chunks_exact_mut(8);
+    let ds = dinv.chunks_exact(8);
+    let done = n / 8 * 8;
+    for ((r, zc), d) in rows.zip(zs).zip(ds) {
+        fwd!(&r[0..8], &mut zc[0], d[0], w0, w1, w2, w3, w4, w5, w6, w7);
+        fwd!(&r[8..16], &mut zc[1], d[1], w1, w2, w3, w4, w5, w6, w7, w0);
+        fwd!(&r[16..24], &mut zc[2], d[2], w2, w3, w4, w5, w6, w7, w0, w1);
+        fwd!(&r[24..32], &mut zc[3], d[3], w3, w4, w5, w6, w7, w0, w1, w2);
+        fwd!(&r[32..40], &mut zc[4], d[4], w4, w5, w6, w7, w0, w1, w2, w3);
+        fwd!(&r[40..48], &mut zc[5], d[5], w5, w6, w7, w0, w1, w2, w3, w4);
+        fwd!(&r[48..56], &mut zc[6], d[6], w6, w7, w0, w1, w2, w3, w4, w5);
+        fwd!(&r[56..64], &mut zc[7], d[7], w7, w0, w1, w2, w3, w4, w5, w6);
     }
-    // Backward: w7 = x_{j+1}, w6 = x_{j+2}, …; c[k − 1] = L[j + k, j].
+    for ((r, zi), &d) in tail.chunks_exact(B).zip(&mut z[done..]).zip(&dinv[done..]) {
+        fwd!(r, zi, d, w0, w1, w2, w3, w4, w5, w6, w7);
+        (w0, w1, w2, w3, w4, w5, w6, w7) = (w1, w2, w3, w4, w5, w6, w7, w0);
+    }
+    // Backward from the last row: the rows after the last complete group of eight first.
     let (mut w0, mut w1, mut w2, mut w3, mut w4, mut w5, mut w6, mut w7) =
         (0.0_f64, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
-    for (j, c) in lc.chunks_exact(B).enumerate().take(n).rev() {
-        let mut acc = z[B + j];
-        acc = (-c[7]).mul_add(w0, acc);
-        acc = (-c[6]).mul_add(w1, acc);
-        acc = (-c[5]).mul_add(w2, acc);
-        acc = (-c[4]).mul_add(w3, acc);
-        acc = (-c[3]).mul_add(w4, acc);
-        acc = (-c[2]).mul_add(w5, acc);
-        acc = (-c[1]).mul_add(w6, acc);
-        acc = (-c[0]).mul_add(w7, acc);
-        (w0, w1, w2, w3, w4, w5, w6, w7) = (w1, w2, w3, w4, w5, w6, w7, acc);
-        z[B + j] = acc;
+    let (z_head, z_tail) = z.split_at_mut(done);
+    for (c, zj) in lc[done * B..].chunks_exact(B).zip(z_tail.iter_mut()).rev() {
+        bwd!(c, zj, w0, w1, w2, w3, w4, w5, w6, w7);
+        (w0, w1, w2, w3, w4, w5, w6, w7) = (w1, w2, w3, w4, w5, w6, w7, w0);
+    }
+    for (c, zc) in lc[..done * B]
+        .chunks_exact(8 * B)
+        .zip(z_head.chunks_exact_mut(8))
+        .rev()
+    {
+        bwd!(&c[56..64], &mut zc[7], w0, w1, w2, w3, w4, w5, w6, w7);
+        bwd!(&c[48..56], &mut zc[6], w1, w2, w3, w4, w5, w6, w7, w0);
+        bwd!(&c[40..48], &mut zc[5], w2, w3, w4, w5, w6, w7, w0, w1);
+        bwd!(&c[32..40], &mut zc[4], w3, w4, w5, w6, w7, w0, w1, w2);
+        bwd!(&c[24..32], &mut zc[3], w4, w5, w6, w7, w0, w1, w2, w3);
+        bwd!(&c[16..24], &mut zc[2], w5, w6, w7, w0, w1, w2, w3, w4);
+        bwd!(&c[8..16], &mut zc[1], w6, w7, w0, w1, w2, w3, w4, w5);
+        bwd!(&c[0..8], &mut zc[0], w7, w0, w1, w2, w3, w4, w5, w6);
     }
 }
 

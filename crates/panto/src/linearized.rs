@@ -1073,11 +1073,12 @@ impl LinearStepper {
         let done = match &mut self.diag {
             Some(d) => {
                 let xb = &mut self.xb[xo..xo + n];
-                if !d.apply_padded(&self.pv, &self.sv, xb) {
+                // The constant force f0 is subtracted in the same pass.
+                if !d.apply_padded(&self.pv, &self.sv, &self.f0, xb) {
                     d.apply(&self.pv[po..po + n], &self.sv[po..po + n], xb);
-                }
-                for (x, f) in xb.iter_mut().zip(&self.f0) {
-                    *x -= f;
+                    for (x, f) in xb.iter_mut().zip(&self.f0) {
+                        *x -= f;
+                    }
                 }
                 true
             }
@@ -1109,7 +1110,7 @@ impl LinearStepper {
             Factor::Sparse(_) => false,
         };
         let result = if solved {
-            if self.xb.iter().all(|v| v.is_finite()) {
+            if all_finite(&self.xb) {
                 Ok(())
             } else {
                 Err(PantoError::Wire(AncfError::NonFinite {
@@ -1434,6 +1435,20 @@ fn predict(c: &[f64; 9], x: f64, v: f64, a: f64, abar: f64) -> (f64, f64, f64, f
     let xs = x + h * v + hh0 * abar + hh1 * abar1;
     let vs = v + hg0 * abar + hg1 * abar1;
     (xs, vs, bp * xs - a, gp * xs - vs)
+}
+
+/// Whether every entry is finite, in independent lanes without an early exit (vectorized):
+/// `v·0` is zero for a finite `v` and NaN otherwise.
+fn all_finite(v: &[f64]) -> bool {
+    let mut acc = [0.0_f64; 8];
+    let chunks = v.chunks_exact(8);
+    let rest = chunks.remainder();
+    for c in chunks {
+        for (a, &x) in acc.iter_mut().zip(c) {
+            *a += x * 0.0;
+        }
+    }
+    acc.iter().chain(rest).all(|x| x.is_finite())
 }
 
 /// Zeroes a column where it is below [`TRIM`] of its maximum and records the range.
