@@ -370,6 +370,8 @@ pub(crate) struct DiagPair {
     /// that one group's accumulators stay in registers while one contiguous stream of
     /// values passes (complete groups only; the last rows use `m`, `c`).
     blk: Vec<f64>,
+    /// Index of `blk`'s first value (64-byte aligned).
+    blk_start: usize,
     /// Offsets of `blk`'s diagonals (`m_off`, then `c_off`).
     off: Vec<usize>,
     perm: Option<Vec<usize>>,
@@ -422,7 +424,11 @@ impl DiagPair {
         let off: Vec<usize> = m_off.iter().chain(&c_off).copied().collect();
         let nd = off.len();
         let ng = n / GROUP;
-        let mut blk = vec![0.0; ng * nd * GROUP];
+        // Eight spare values, so that the groups can start on a 64-byte boundary (the
+        // vector loads of the values then never straddle a cache line).
+        let mut blk = vec![0.0; ng * nd * GROUP + 8];
+        let blk_start = blk.as_ptr().align_offset(64).min(8);
+        let blk_vals = &mut blk[blk_start..];
         for g in 0..ng {
             for k in 0..nd {
                 let (vals, kk) = if k < m_off.len() {
@@ -431,7 +437,7 @@ impl DiagPair {
                     (&c, k - m_off.len())
                 };
                 let src = &vals[kk * n + g * GROUP..kk * n + (g + 1) * GROUP];
-                blk[(g * nd + k) * GROUP..(g * nd + k + 1) * GROUP].copy_from_slice(src);
+                blk_vals[(g * nd + k) * GROUP..(g * nd + k + 1) * GROUP].copy_from_slice(src);
             }
         }
         Self {
@@ -442,6 +448,7 @@ impl DiagPair {
             c,
             c_off,
             blk,
+            blk_start,
             off,
             perm: perm.map(<[usize]>::to_vec),
             p: vec![0.0; n + 2 * bw],
@@ -492,7 +499,18 @@ impl DiagPair {
             // SAFETY: the CPU supports AVX2 (checked just above); the lengths are those the
             // kernel requires (`p`, `s`: `n + 2·bw` with every offset ≤ 2·bw; `blk` holds
             // the complete groups; `y`, `f0`: `n`).
-            unsafe { diag_groups_avx2(n, self.m_off.len(), &self.off, &self.blk, p, s, f0, y) };
+            unsafe {
+                diag_groups_avx2(
+                    n,
+                    self.m_off.len(),
+                    &self.off,
+                    &self.blk[self.blk_start..],
+                    p,
+                    s,
+                    f0,
+                    y,
+                )
+            };
             for (i, yi) in y.iter_mut().enumerate().take(n).skip(done) {
                 *yi = diag_row(i, n, m, c, p, s) - f0.map_or(0.0, |f| f[i]);
             }
@@ -611,8 +629,10 @@ unsafe fn diag_groups_avx2(
 ) {
     use std::arch::x86_64::{
         _mm256_add_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_setzero_pd, _mm256_storeu_pd,
-        _mm256_sub_pd,
+        _mm256_sub_pd, _mm_prefetch, _MM_HINT_T0,
     };
+    /// Prefetch distance in values (eight diagonals ahead).
+    const PREFETCH: usize = 8 * GROUP;
     let nd = off.len();
     let ng = n / GROUP;
     debug_assert!(blk.len() >= ng * nd * GROUP && y.len() >= n && s.len() == p.len());
@@ -639,6 +659,10 @@ unsafe fn diag_groups_avx2(
                     };
                     *aj = _mm256_add_pd(*aj, _mm256_mul_pd(mv, xv));
                 }
+                // The values of the next groups, into L1 ahead of use (a hint: `wrapping_add`
+                // may point past the end, which a prefetch does not fault on).
+                _mm_prefetch::<_MM_HINT_T0>(v.wrapping_add(PREFETCH).cast());
+                _mm_prefetch::<_MM_HINT_T0>(v.wrapping_add(PREFETCH + 8).cast());
                 // SAFETY: stays within the group's values (or one past their end).
                 v = unsafe { v.add(GROUP) };
             };
