@@ -1233,33 +1233,28 @@ impl LinearStepper {
         // Accept: update the state, and predict the next step in the same pass.
         {
             let pc = self.predictor_constants();
-            let inv = 1.0 / (1.0 - am);
-            // Slices of one length, so that the loop runs without bounds checks (vectorized).
-            let x1 = &self.x1[..n];
-            let x = &mut self.x[..n];
-            let v = &mut self.v[..n];
-            let a = &mut self.a[..n];
-            let abar = &mut self.abar[..n];
-            let xs = &mut self.xs[..n];
-            let vs = &mut self.vs[..n];
-            let pv = &mut self.pv[self.pv_pad..self.pv_pad + n];
-            let sv = &mut self.sv[self.pv_pad..self.pv_pad + n];
-            for i in 0..n {
-                let d = x1[i] - xs[i];
-                let a_new = a[i] + bp * d;
-                let v_new = vs[i] + gp * d;
-                let abar_new = (af * a[i] + (1.0 - af) * a_new - am * abar[i]) * inv;
-                let x_new = x1[i];
-                v[i] = v_new;
-                abar[i] = abar_new;
-                a[i] = a_new;
-                x[i] = x_new;
-                let (p0, p1, p2, p3) = predict(&pc, x_new, v_new, a_new, abar_new);
-                xs[i] = p0;
-                vs[i] = p1;
-                pv[i] = p2;
-                sv[i] = p3;
+            let k = [bp, gp, af, am, 1.0 / (1.0 - am)];
+            let po = self.pv_pad;
+            let vecs = UpdateVecs {
+                x1: &self.x1[..n],
+                x: &mut self.x[..n],
+                v: &mut self.v[..n],
+                a: &mut self.a[..n],
+                abar: &mut self.abar[..n],
+                xs: &mut self.xs[..n],
+                vs: &mut self.vs[..n],
+                pv: &mut self.pv[po..po + n],
+                sv: &mut self.sv[po..po + n],
+            };
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU supports AVX2 (checked just above).
+                unsafe { update_avx2(&pc, &k, vecs) };
+            } else {
+                update(&pc, &k, vecs);
             }
+            #[cfg(not(target_arch = "x86_64"))]
+            update(&pc, &k, vecs);
         }
         self.predicted = true;
         self.t = t1;
@@ -1424,6 +1419,64 @@ impl LinearStepper {
         }
         e
     }
+}
+
+/// The vectors of [`update`], all of one length.
+struct UpdateVecs<'a> {
+    x1: &'a [f64],
+    x: &'a mut [f64],
+    v: &'a mut [f64],
+    a: &'a mut [f64],
+    abar: &'a mut [f64],
+    xs: &'a mut [f64],
+    vs: &'a mut [f64],
+    pv: &'a mut [f64],
+    sv: &'a mut [f64],
+}
+
+/// The end of a step: the state from the solution `x1` and the predictor `(xs, vs)`, and the
+/// next step's predictor and mat-vec inputs in the same pass; `k = [β', γ', α_f, α_m,
+/// 1/(1 − α_m)]`.
+#[inline(always)]
+fn update(pc: &[f64; 9], k: &[f64; 5], u: UpdateVecs<'_>) {
+    let [bp, gp, af, am, inv] = *k;
+    let n = u.x1.len();
+    // Slices of one length, so that the loop runs without bounds checks (vectorized).
+    let (x, v, a, abar) = (
+        &mut u.x[..n],
+        &mut u.v[..n],
+        &mut u.a[..n],
+        &mut u.abar[..n],
+    );
+    let (xs, vs, pv, sv) = (
+        &mut u.xs[..n],
+        &mut u.vs[..n],
+        &mut u.pv[..n],
+        &mut u.sv[..n],
+    );
+    for (i, &x_new) in u.x1.iter().enumerate() {
+        let d = x_new - xs[i];
+        let a_new = a[i] + bp * d;
+        let v_new = vs[i] + gp * d;
+        let abar_new = (af * a[i] + (1.0 - af) * a_new - am * abar[i]) * inv;
+        v[i] = v_new;
+        abar[i] = abar_new;
+        a[i] = a_new;
+        x[i] = x_new;
+        let (p0, p1, p2, p3) = predict(pc, x_new, v_new, a_new, abar_new);
+        xs[i] = p0;
+        vs[i] = p1;
+        pv[i] = p2;
+        sv[i] = p3;
+    }
+}
+
+/// [`update`] compiled for AVX2 (4-wide; no fused multiply-add, so the same round-off),
+/// chosen at run time.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn update_avx2(pc: &[f64; 9], k: &[f64; 5], u: UpdateVecs<'_>) {
+    update(pc, k, u);
 }
 
 /// Predictor of one coordinate (constant acceleration) with the constants of
