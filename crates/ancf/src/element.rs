@@ -634,26 +634,31 @@ impl CableElement {
         let (da, di) = (sec.axial_damping, sec.bending_damping);
         let e8 = Vec8::from_column_slice(e);
         let ed8 = Vec8::from_column_slice(ed);
+        // At rest (statics) the rate terms vanish; skip them.
+        let moving = ed.iter().any(|&x| x != 0.0);
         for gp in &self.gauss {
             let w = gp.b * e8;
-            let v = gp.b * ed8;
             let p = point_strain(&w);
-            let eps_dot = p.d_eps.dot(&v);
-            let kap_dot = p.d_kappa.dot(&v);
             let ee = p.d_eps * p.d_eps.transpose();
             let kk = p.d_kappa * p.d_kappa.transpose();
-            let mut g = (ee * da + kk * di) * cv;
+            let mut g = if cv != 0.0 {
+                (ee * da + kk * di) * cv
+            } else {
+                Mat4::zeros()
+            };
             if ck != 0.0 {
                 let (he, hk) = point_hessians(&w);
-                let n = ea * p.eps + da * eps_dot;
-                let m = ei * p.kappa + di * kap_dot;
-                g += (ee * ea
-                    + he * n
-                    + (p.d_eps * (he * v).transpose()) * da
-                    + kk * ei
-                    + hk * m
-                    + (p.d_kappa * (hk * v).transpose()) * di)
-                    * ck;
+                let mut gk = ee * ea + kk * ei + he * (ea * p.eps) + hk * (ei * p.kappa);
+                if moving {
+                    let v = gp.b * ed8;
+                    let eps_dot = p.d_eps.dot(&v);
+                    let kap_dot = p.d_kappa.dot(&v);
+                    gk += he * (da * eps_dot)
+                        + (p.d_eps * (he * v).transpose()) * da
+                        + hk * (di * kap_dot)
+                        + (p.d_kappa * (hk * v).transpose()) * di;
+                }
+                g += gk * ck;
             }
             g *= gp.ds;
             let (d1, d2) = (&gp.d1, &gp.d2);
