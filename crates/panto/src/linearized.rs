@@ -370,14 +370,15 @@ impl LinearStepper {
         if q_s.len() != n {
             return Err(model_err("static state has the wrong length"));
         }
-        let rho = settings.rho_inf;
-        let alpha_m = (2.0 * rho - 1.0) / (rho + 1.0);
-        let alpha_f = rho / (rho + 1.0);
-        let gamma = 0.5 + alpha_f - alpha_m;
-        let beta = 0.25 * (gamma + 0.5) * (gamma + 0.5);
+        let alpha = ancf::AlphaParameters::new(settings.rho_inf);
+        let ancf::AlphaParameters {
+            alpha_m,
+            alpha_f,
+            beta,
+            gamma,
+        } = alpha;
         let h = settings.dt;
-        let beta_p = (1.0 - alpha_m) / (h * h * beta * (1.0 - alpha_f));
-        let gamma_p = gamma / (h * beta);
+        let (beta_p, gamma_p) = alpha.iteration_coefficients(h);
 
         // Base matrices on the coupled pattern: mass, wire Jacobians at (q_s, 0) (elements,
         // end forces, links in their static state), pantograph springs and dampers.
