@@ -27,13 +27,14 @@
 //! band without pivoting in LAPACK-style storage and eliminates the border with a Schur
 //! complement; see [`crate::banded`] for the algorithm, the thresholds and why they are
 //! safe. Measured with `cargo bench -p ancf --bench ancf_core -- lu_band_vs_faer` on the
-//! paper-case coupled pattern (n = 1607, band 7/7, 3 border DOFs; 2-core VM with other
-//! jobs running, load average 2.5–5, so figures are inflated and noisy by ±30 %): band
-//! factorization ≈ 0.16 ms, solve ≈ 29 µs; faer on the same values ≈ 9.4 ms and ≈ 300 µs
-//! (faer's COLAMD order gives 350 k factor entries for this benchmark's values; in the
-//! simulator's own profile faer needed 0.3–0.5 ms and 38 µs). Flushing values below
-//! `1e-250` in the triangular solves (the columns of `A⁻¹B` decay into subnormals along
-//! the wire) was worth a factor 1.6 in the factorization.
+//! paper-case coupled pattern (n = 1607, band 7/7, 3 border DOFs; 2-core VM whose speed
+//! varies by up to 2x): band factorization 0.16–0.18 ms, solve 14–15 µs (by rows, the
+//! newest unknown in a register, border products over the nonzero ranges of `C` and
+//! `A⁻¹B`); faer on the same values 8–9 ms and 245–270 µs (faer's COLAMD order gives 350 k
+//! factor entries for this benchmark's values; in the simulator's own profile faer needed
+//! 0.3–0.5 ms and 38 µs). Flushing values below `1e-250` in the triangular solves of the
+//! factorization (the columns of `A⁻¹B` decay into subnormals along the wire) was worth a
+//! factor 1.6 there.
 //!
 //! # What is computed once and what is reused
 //!
