@@ -244,3 +244,55 @@ fn divergence_is_reported_and_factorization_is_reused() {
     .validate()
     .is_err());
 }
+
+/// The Newton increment test (accept a step when the estimated distance from the solution,
+/// θ/(1 − θ)·‖Δq‖, is at most `increment_tolerance`) gives the same motion as the residual
+/// test alone, with fewer residual evaluations.
+///
+/// Reference: the same run with `increment_tolerance = 0` and a residual tolerance of 1e-10
+/// (converged Newton). Tolerance: 1e-7 m on every coordinate after 0.2 s (2000 steps) of a
+/// 2 cm vibration; each step may leave up to 1e-8 m, and the integrator carries it along
+/// without growth (it is stable), so the accumulated difference stays well below this.
+#[test]
+fn increment_test_matches_the_residual_test() {
+    let l = 20.0;
+    let model = single_span(l, 0.25, 19_600.0, 9.8, true);
+    let mut sys = WireSystem::new(model).expect("system");
+    let mut q = sys.model.initial_coordinates().to_vec();
+    solve_static(&mut sys, &mut q, &StaticSettings::default()).expect("static");
+    let xs = sys.model.node_positions(0).expect("nodes").to_vec();
+    let omega = std::f64::consts::PI * 108.0 / l;
+    let mut v = vec![0.0; q.len()];
+    for (i, &x) in xs.iter().enumerate() {
+        v[4 * i + 1] = 0.02 * omega * (std::f64::consts::PI * x / l).sin();
+    }
+    for &j in sys.fixed_dofs() {
+        v[j] = 0.0;
+    }
+    let run = |sys: &mut WireSystem, increment_tolerance: f64, tolerance: f64| {
+        let settings = DynamicSettings {
+            dt: 1e-4,
+            tolerance,
+            increment_tolerance,
+            ..DynamicSettings::default()
+        };
+        let mut integ = GeneralizedAlpha::new(&*sys, settings).expect("integrator");
+        integ.initialize(sys, 0.0, &q, &v).expect("init");
+        while integ.time() < 0.2 - 1e-9 {
+            integ.step(sys).expect("step");
+        }
+        (integ.q().to_vec(), integ.stats())
+    };
+    let (q_ref, s_ref) = run(&mut sys, 0.0, 1e-10);
+    let (q_inc, s_inc) = run(&mut sys, 1e-8, 1e-8);
+    let diff = q_ref
+        .iter()
+        .zip(&q_inc)
+        .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+    println!(
+        "max coordinate difference {diff:.2e} m; residual evaluations {} (residual test) vs {} (increment test) for {} steps",
+        s_ref.residual_evaluations, s_inc.residual_evaluations, s_inc.steps
+    );
+    assert!(diff < 1e-7, "difference {diff:e} m");
+    assert!(s_inc.residual_evaluations < s_ref.residual_evaluations);
+}
