@@ -279,10 +279,7 @@ impl AlphaParameters {
 /// The integrator's state and work arrays.
 pub struct GeneralizedAlpha {
     settings: DynamicSettings,
-    alpha_m: f64,
-    alpha_f: f64,
-    beta: f64,
-    gamma: f64,
+    alpha: AlphaParameters,
     lu: SparseLu,
     mass: MassOperator,
     filter: FixedDofFilter,
@@ -318,12 +315,6 @@ impl GeneralizedAlpha {
     /// Prepares the integrator for `system`: parameters, symbolic factorization, buffers.
     pub fn new<S: DynamicSystem>(system: &S, settings: DynamicSettings) -> Result<Self> {
         settings.validate()?;
-        let AlphaParameters {
-            alpha_m,
-            alpha_f,
-            beta,
-            gamma,
-        } = AlphaParameters::new(settings.rho_inf);
         let n = system.n_dofs();
         let pattern = system.pattern();
         if pattern.n() != n || system.mass_values().len() != pattern.nnz() {
@@ -340,10 +331,7 @@ impl GeneralizedAlpha {
         };
         Ok(Self {
             settings,
-            alpha_m,
-            alpha_f,
-            beta,
-            gamma,
+            alpha: AlphaParameters::new(settings.rho_inf),
             lu,
             mass,
             filter,
@@ -444,10 +432,14 @@ impl GeneralizedAlpha {
         modified: bool,
         step_index: usize,
     ) -> Result<usize> {
-        let (am, af, beta, gamma) = (self.alpha_m, self.alpha_f, self.beta, self.gamma);
+        let AlphaParameters {
+            alpha_m: am,
+            alpha_f: af,
+            beta,
+            gamma,
+        } = self.alpha;
         let t1 = self.t + h;
-        let (beta_p, gamma_p) =
-            AlphaParameters::new(self.settings.rho_inf).iteration_coefficients(h);
+        let (beta_p, gamma_p) = self.alpha.iteration_coefficients(h);
         let inv_1am = 1.0 / (1.0 - am);
         let (cq0, cq1) = (h * h * (0.5 - beta), h * h * beta);
         let (cv0, cv1) = (h * (1.0 - gamma), h * gamma);
