@@ -2,7 +2,7 @@
 //!
 //! Each test states its reference and the tolerance with the reason for it.
 
-mod common;
+use super::common;
 
 use ancf::element::{CableElement, CableSection, Mat8, Vec8};
 use nalgebra::Vector2;

@@ -1,7 +1,7 @@
 //! Rayleigh (structural) damping of a wire: C = α·M + β·K₀, K₀ the tangent stiffness at the
 //! static state.
 
-mod common;
+use super::common;
 
 use ancf::{
     rayleigh_coefficients, solve_static, AncfError, DynamicSettings, DynamicSystem,

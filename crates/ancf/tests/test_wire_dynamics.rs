@@ -1,7 +1,7 @@
 //! Dynamic validation of tensioned ANCF wires: natural frequencies, energy conservation,
 //! wave speed, and the solver's error reporting.
 
-mod common;
+use super::common;
 
 use ancf::{
     solve_static, AncfError, DynamicSettings, DynamicSystem, GeneralizedAlpha, StaticSettings,

@@ -1,6 +1,6 @@
 //! Static validation of tensioned ANCF wires against analytic references.
 
-mod common;
+use super::common;
 
 use ancf::{
     solve_static, CableSection, Model, StaticSettings, TrolleyWireParams, WireEnd, WirePoint,
