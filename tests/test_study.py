@@ -9,8 +9,10 @@ References and tolerances:
   sweep is interrupted and run again.
 * The seeding scheme is checked against its documented formula (exact) and the
   distributions against their moments (4 standard errors).
-* ``cost_function_full`` is checked against the analytic integral of a constant and of a
-  linear deviation (1e-12 relative: the trapezoid rule is exact for both).
+* Every metric of the store, the new ones among them (``cf_full``, ``cf_phase_min``,
+  ``cf_phase_max``, ``cf_full_end_zones``), equals the function of :mod:`pantors.metrics`
+  on the same run (tolerance 0: the engine calls those functions), and so do the extras
+  of each case's record (phase values, aliasing, solver statistics, positions).
 """
 
 from __future__ import annotations
@@ -309,18 +311,6 @@ def test_output_path_that_is_not_a_store(tmp_path: Path) -> None:
         study.open(folder)
 
 
-def test_cost_function_full_is_exact_for_linear_deviations() -> None:
-    # Reference: analytic integrals; the trapezoid rule is exact for linear integrands.
-    x = np.linspace(0.0, 30.0, 301)
-    t = x / 50.0
-    constant = study.cost_function_full(t, np.full_like(x, 60.0), x, 54.0)
-    assert constant == pytest.approx(6.0 * 30.0, rel=1e-12)
-    linear = study.cost_function_full(t, 54.0 + x, x, 54.0)  # |f - F| = x
-    assert linear == pytest.approx(30.0**2 / 2, rel=1e-12)
-    section = study.cost_function_full(t, 54.0 + x, x, 54.0, (10.0, 20.0))
-    assert section == pytest.approx((20.0**2 - 10.0**2) / 2, rel=1e-12)
-
-
 # --------------------------------------------------------------------------------------
 # The engine (needs the core); a real LocalCluster with 2 worker processes
 # --------------------------------------------------------------------------------------
@@ -370,10 +360,11 @@ def reference(reference_store: Path) -> Any:
 
 @pytest.mark.core
 def test_serial_engine_equals_a_plain_loop(reference: Any, reference_store: Path) -> None:
-    from pantors.metrics import summary
+    from pantors.metrics import cost_function_full, cost_function_phase_spread, summary
 
     assert (reference["status"] == 1).all()
     spec = study.load_spec(SWEEP)
+    records = study.case_records(reference_store)
     for case in spec.cases():
         result = pantors.run_case(case.config["speed_kmh"], scenario=case.config)
         plain = summary(result, f_nominal=54.0)
@@ -382,6 +373,23 @@ def test_serial_engine_equals_a_plain_loop(reference: Any, reference_store: Path
         assert float(cell["std"]) == plain["std"]
         assert float(cell["contact_loss"]) == plain["contact_loss_ratio"]
         assert json.loads(str(cell["config"].item())) == case.config
+        # The metrics added for the paper's tables, against their pantors.metrics functions.
+        spread = cost_function_phase_spread(result, 54.0, 0.02, "whole")
+        assert float(cell["cf_full"]) == cost_function_full(result, 54.0, "whole")
+        assert float(cell["cf_phase_min"]) == spread.minimum
+        assert float(cell["cf_phase_max"]) == spread.maximum
+        zones = pantors.end_zones(result)
+        assert zones is not None and zones.run_in is not None and zones.run_out is not None
+        in_zones = sum(cost_function_full(result, 54.0, z) for z in (zones.run_in, zones.run_out))
+        assert float(cell["cf_full_end_zones"]) == in_zones
+        record = records[case.hash]
+        assert record["cf_phase_values"] == list(spread.values)
+        assert record["aliasing"] == plain["aliasing"] and record["section"] is None
+        assert record["stats"]["steps"] == result.stats["steps"]
+        assert record["stats"]["newton_iterations"] == result.stats["newton_iterations"]
+        assert record["holder_positions"] == result.holder_positions.tolist()
+        assert record["support_positions"] == result.support_positions.tolist()
+        assert record["run_wall_time"] > 0
     series = study.open_series(
         reference_store, {"speed_kmh": 300.0, "control.kind": "vc", "sample": 1}
     )

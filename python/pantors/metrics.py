@@ -374,6 +374,30 @@ def cost_function_full(data: SignalLike, f_nominal: float = 54.0, section: Secti
     return float(v * np.sum(area))
 
 
+def _cost_function_full_in_zones(
+    data: SignalLike,
+    f_nominal: float,
+    zones: Any,
+    section: tuple[float, float] | None,
+) -> float | None:
+    """:func:`cost_function_full` over the end zones (:func:`pantors.sections.end_zones`)
+    clipped to the evaluated ``section`` (None: the whole run), N m; None without zones.
+
+    The one place this sum is made: :func:`pantors.report` and the study engine use it.
+    """
+    if zones is None:
+        return None
+    in_zones = 0.0
+    for zone in (zones.run_in, zones.run_out):
+        if zone is None:
+            continue
+        lo = zone[0] if section is None else max(zone[0], section[0])
+        hi = zone[1] if section is None else min(zone[1], section[1])
+        if hi > lo:
+            in_zones += cost_function_full(data, f_nominal, (lo, hi))
+    return in_zones
+
+
 @dataclass(frozen=True)
 class PhaseSpread:
     """Eq. (2) at every phase of its sampling grid (see :func:`cost_function_phase_spread`).

@@ -54,6 +54,7 @@ from .metrics import (
     SignalLike,
     Uplift,
     _aliases,
+    _cost_function_full_in_zones,
     _prepare,
     _speed,
     _window,
@@ -427,16 +428,7 @@ def report(
     v = _speed(sig, "report")
     zones = end_zones(data)
     cf_full = cost_function_full(data, f_nominal, evaluated)
-    in_zones: float | None = None
-    if zones is not None:
-        in_zones = 0.0
-        for zone in (zones.run_in, zones.run_out):
-            if zone is None:
-                continue
-            lo = zone[0] if resolved is None else max(zone[0], resolved[0])
-            hi = zone[1] if resolved is None else min(zone[1], resolved[1])
-            if hi > lo:
-                in_zones += cost_function_full(data, f_nominal, (lo, hi))
+    in_zones = _cost_function_full_in_zones(data, f_nominal, zones, resolved)
     cutoff = None if lowpass_hz is None or lowpass_hz == 0 else lowpass_hz
     return CaseReport(
         speed_kmh=data.speed_kmh,

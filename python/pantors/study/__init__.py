@@ -20,7 +20,7 @@
 from __future__ import annotations
 
 from . import reports
-from .engine import StudyRun, compute_case, cost_function_full, run
+from .engine import StudyRun, compute_case, run
 from .errors import (
     StudyError,
     StudySpecError,
@@ -29,7 +29,15 @@ from .errors import (
     UnknownStudyKeyError,
 )
 from .spec import DISTRIBUTIONS, METRICS, Case, StudySpec, case_hash, load_spec
-from .store import is_store, open_series, open_study, summary_counts
+from .store import (
+    case_records,
+    case_result,
+    is_store,
+    open_series,
+    open_study,
+    store_fingerprint,
+    summary_counts,
+)
 
 #: Read a study store back as an ``xarray.Dataset`` (:func:`open_study`).
 open = open_study
@@ -46,8 +54,9 @@ __all__ = [
     "UnknownDistributionError",
     "UnknownStudyKeyError",
     "case_hash",
+    "case_records",
+    "case_result",
     "compute_case",
-    "cost_function_full",
     "is_store",
     "load_spec",
     "open",
@@ -55,5 +64,6 @@ __all__ = [
     "open_study",
     "reports",
     "run",
+    "store_fingerprint",
     "summary_counts",
 ]

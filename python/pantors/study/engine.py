@@ -39,15 +39,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from .. import _native
 from ..errors import PantorsError
 from .errors import StudyError
 from .spec import Case, MetricSettings, StudySpec, load_spec, package_version
 from .store import StudyStore, open_study
 
-__all__ = ["StudyRun", "compute_case", "cost_function_full", "run"]
+__all__ = ["StudyRun", "compute_case", "run"]
 
 Record = dict[str, Any]
 
@@ -76,34 +74,17 @@ class StudyRun:
 # --------------------------------------------------------------------------------------
 
 
-def cost_function_full(
-    time_: np.ndarray,
-    force: np.ndarray,
-    position: np.ndarray,
-    f_nominal: float,
-    section: tuple[float, float] | None = None,
-) -> float:
-    """CF at full resolution, N m: the trapezoid of ``|f - f_nominal|`` over distance.
+def _metrics(result: Any, settings: MetricSettings) -> tuple[dict[str, float | None], Record]:
+    """The metrics of :data:`~pantors.study.spec.METRICS` and the extras of the record.
 
-    Unlike eq. (2), which samples the force every 0.02 s, this integrates over every
-    sample of the output grid (the distance of each interval is the change of the contact
-    position). ``section`` keeps the intervals whose both ends lie in ``[x_from, x_to]``.
-    (To be replaced by ``pantors.metrics.cost_function_full`` once it exists.)
+    Every value comes from :mod:`pantors.metrics` (:func:`~pantors.metrics.summary`, and
+    :func:`~pantors.metrics.cost_function_full` over the end zones of
+    :func:`~pantors.sections.end_zones`). The extras: ``section`` (the evaluated section,
+    m, None for the whole run), ``cf_phase_values`` (eq. (2) at every phase of its
+    sampling grid, N m) and ``aliasing`` (the texts of the AliasingWarnings).
     """
-    del time_  # the integral is over distance; the times are implied by the positions
-    deviation = np.abs(np.asarray(force, dtype=np.float64) - f_nominal)
-    x = np.asarray(position, dtype=np.float64)
-    keep = np.ones(len(x) - 1, dtype=bool)
-    if section is not None:
-        inside = (x >= section[0]) & (x <= section[1])
-        keep = inside[:-1] & inside[1:]
-    widths = np.diff(x)[keep]
-    heights = 0.5 * (deviation[:-1] + deviation[1:])[keep]
-    return float(np.sum(widths * heights))
-
-
-def _metrics(result: Any, settings: MetricSettings) -> dict[str, float | None]:
-    from ..metrics import summary
+    from ..metrics import _cost_function_full_in_zones, summary
+    from ..sections import end_zones
 
     config = result.params
     f_nominal = settings.f_nominal
@@ -116,16 +97,14 @@ def _metrics(result: Any, settings: MetricSettings) -> dict[str, float | None]:
         section=settings.section,
         lowpass_hz=settings.lowpass_hz,
     )
-    full = cost_function_full(
-        result.time,
-        result["contact_force"],
-        result["contact_position"],
-        f_nominal,
-        settings.section,
-    )
-    return {
+    section = None if s["section"] is None else (s["section"][0], s["section"][1])
+    in_zones = _cost_function_full_in_zones(result, f_nominal, end_zones(result), section)
+    metrics = {
         "cf": s["cf"],
-        "cf_full": full,
+        "cf_full": s["cf_full"],
+        "cf_phase_min": s["cf_phase_min"],
+        "cf_phase_max": s["cf_phase_max"],
+        "cf_full_end_zones": in_zones,
         "mean": s["mean"],
         "std": s["std"],
         "max": s["max"],
@@ -136,6 +115,12 @@ def _metrics(result: Any, settings: MetricSettings) -> dict[str, float | None]:
         "uplift": s["max_support_uplift"],
         "f_nominal": f_nominal,
     }
+    extras = {
+        "section": s["section"],
+        "cf_phase_values": [float(x) for x in s["cf_phase_values"]],
+        "aliasing": list(s["aliasing"]),
+    }
+    return metrics, extras
 
 
 def compute_case(payload: Mapping[str, Any]) -> Record:
@@ -143,7 +128,12 @@ def compute_case(payload: Mapping[str, Any]) -> Record:
 
     ``payload``: ``{"hash", "config", "metrics", "channels"}`` (plain data). Returns a
     record: ``hash``, ``status`` ("done" or "failed"), ``metrics``, ``warnings``,
-    ``error``, ``wall_time``, ``worker``, ``version`` and, with channels, ``series``.
+    ``error``, ``wall_time`` (of the case: run and metrics, s), ``worker``, ``version``;
+    for a case that ran, also ``section``, ``cf_phase_values`` and ``aliasing`` (see
+    :func:`_metrics`), ``stats`` (the solver statistics of
+    :attr:`pantors.CaseResult.stats`: steps, Newton iterations, ...), ``run_wall_time``
+    (the wall time of the run alone, :attr:`pantors.CaseResult.wall_time`, s),
+    ``support_positions`` and ``holder_positions`` (m); with channels, ``series``.
     A case whose configuration or run fails (no convergence, ...) comes back as a failed
     record; it does not raise.
     """
@@ -173,7 +163,12 @@ def compute_case(payload: Mapping[str, Any]) -> Record:
             warnings.simplefilter("ignore")
             result = run_case(config["speed_kmh"], None, scenario=config)
         record["warnings"] = result.warnings
-        record["metrics"] = _metrics(result, settings)
+        record["metrics"], extras = _metrics(result, settings)
+        record.update(extras)
+        record["stats"] = dict(result.stats)
+        record["run_wall_time"] = result.wall_time
+        record["support_positions"] = result.support_positions.tolist()
+        record["holder_positions"] = result.holder_positions.tolist()
         channels = list(payload.get("channels") or ())
         if channels:
             missing = [c for c in channels if c not in result.channels]

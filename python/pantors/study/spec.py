@@ -124,8 +124,19 @@ METRICS: dict[str, tuple[str, str]] = {
     ),
     "cf_full": (
         "N m",
-        "CF at full resolution: trapezoid of |f - f_nominal| over distance on "
-        "the whole output grid",
+        "CF at full resolution: |f - f_nominal| over distance on every output sample "
+        "(pantors.metrics.cost_function_full)",
+    ),
+    "cf_phase_min": (
+        "N m",
+        "smallest eq. (2) CF over the phases of its sampling grid "
+        "(pantors.metrics.cost_function_phase_spread)",
+    ),
+    "cf_phase_max": ("N m", "largest eq. (2) CF over the phases of its sampling grid"),
+    "cf_full_end_zones": (
+        "N m",
+        "the part of cf_full in the run-in and run-out zones (pantors.sections.end_zones) "
+        "within the section; NaN for a run without end zones",
     ),
     "mean": ("N", "mean contact force (low-pass filtered)"),
     "std": ("N", "standard deviation of the contact force (low-pass filtered)"),
@@ -497,14 +508,14 @@ class StudySpec:
 
     def fingerprint(self) -> str:
         """SHA-256 of everything that shapes the results: the normalised specification
-        (without its name and description) and the pantors version."""
+        (without its name and description), the pantors version and the names of the
+        metrics (a store of another metric set is another study's)."""
         doc = self.to_dict()
         doc.pop("name")
         doc.pop("description")
         doc["base"].pop("scenario")
-        return hashlib.sha256(
-            canonical_json({"spec": doc, "pantors": self.version}).encode("utf-8")
-        ).hexdigest()
+        identity = {"spec": doc, "pantors": self.version, "metrics": list(METRICS)}
+        return hashlib.sha256(canonical_json(identity).encode("utf-8")).hexdigest()
 
     # -- cases --------------------------------------------------------------------------
 

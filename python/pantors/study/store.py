@@ -41,7 +41,16 @@ import numpy as np
 from .errors import StudyStoreError
 from .spec import METRICS, Case, StudySpec
 
-__all__ = ["STORE_FORMAT", "StudyStore", "is_store", "open_series", "open_study"]
+__all__ = [
+    "STORE_FORMAT",
+    "StudyStore",
+    "case_records",
+    "case_result",
+    "is_store",
+    "open_series",
+    "open_study",
+    "store_fingerprint",
+]
 
 STORE_FORMAT = "pantors-study-store/1"
 _ATTR = "pantors_study"
@@ -316,6 +325,66 @@ def _info(path: Path) -> dict[str, Any]:
             "a study store",
         )
     return info
+
+
+def store_fingerprint(path: str | os.PathLike[str]) -> str | None:
+    """The fingerprint of the study whose store ``path`` is
+    (:meth:`~pantors.study.spec.StudySpec.fingerprint`), or None when it is no store."""
+    info = _root_attrs(Path(path))
+    return None if info is None else str(info.get("fingerprint"))
+
+
+def case_records(path: str | os.PathLike[str]) -> dict[str, dict[str, Any]]:
+    """The records of the finished cases of a store, by case hash.
+
+    Each is the record of :func:`pantors.study.compute_case` as stored (without the time
+    series), with the case's ``config``, its ``cells`` (coordinates) and ``index``.
+    """
+    path = Path(path)
+    return StudyStore(path, _info(path)).finished()
+
+
+def case_result(path: str | os.PathLike[str], case: str | Mapping[str, Any]) -> Any:
+    """One finished case of a store as a :class:`pantors.CaseResult`.
+
+    Its channels are the stored series (``time`` and the specification's ``channels``);
+    its metadata the case's resolved configuration, warnings, solver statistics, wall
+    time and support and holder positions, from the case's record. Enough for
+    :func:`pantors.plotting.plot_contact_forces` and :func:`pantors.end_zones` when the
+    channels include ``contact_force`` and ``contact_position``.
+
+    ``case``: a case hash, or a mapping of axis -> coordinate value as for
+    :func:`open_series`.
+
+    Raises:
+        StudyStoreError: the store keeps no series, or the case has none (not run yet).
+    """
+    from ..result import CaseResult
+
+    path = Path(path)
+    series = open_series(path, case)
+    if isinstance(case, Mapping):
+        case = str(open_study(path)["case_hash"].sel(dict(case)).item())
+    record = case_records(path).get(case)
+    if record is None:  # pragma: no cover - a case with series always has a record
+        raise StudyStoreError(
+            f"no record of case {case!r} in {str(path)!r}",
+            "case",
+            repr(case),
+            "the hash of a finished case",
+        )
+    channels = {"time": series["time"].values}
+    channels.update({name: series[name].values for name in series.data_vars})
+    metadata = {
+        "resolved": record.get("config", {}),
+        "warnings": list(record.get("warnings", [])),
+        "stats": dict(record.get("stats", {})),
+        "wall_time": record.get("run_wall_time", float("nan")),
+        "support_positions": list(record.get("support_positions", [])),
+        "holder_positions": list(record.get("holder_positions", [])),
+        "version": record.get("version", ""),
+    }
+    return CaseResult(channels, metadata)
 
 
 def open_study(path: str | os.PathLike[str]) -> Any:
