@@ -322,12 +322,14 @@ def test_paper_refuses_an_existing_study_and_symlinks(tmp_path: Path) -> None:
     out = tmp_path / "study"
     out.mkdir()
     (out / "results.csv").symlink_to(outside)
-    kw = {"speeds": [300.0], "controls": ["none"], "overrides": {"x_end": 2.0}}
+    kw = {"speeds": [300.0], "controls": ["none"], "overrides": {"x_end": 2.0}, "workers": 0}
     with pytest.raises(OutputFileError, match="symlink"):
         run_study(out, progress=False, **kw)  # type: ignore[arg-type]
+    assert not (out / "cases.zarr").exists()  # refused before the store is made
     study = run_study(out, progress=False, overwrite=True, **kw)  # type: ignore[arg-type]
     assert outside.read_text(encoding="utf-8") == "keep me"
-    assert {p.name for p in study.files} == {p.name for p in out.iterdir()}
+    # Every file written is listed; beside them, the study store of the cases.
+    assert {p.name for p in study.files} | {"cases.zarr"} == {p.name for p in out.iterdir()}
     with pytest.raises(OutputFileError, match="exists already"):
         run_study(out, progress=False, **kw)  # type: ignore[arg-type]
 

@@ -168,6 +168,17 @@ def test_run_study_without_speeds_controls_or_inputs(tmp_path: Path, field: str)
     assert not (tmp_path / "study").exists()
 
 
+@pytest.mark.parametrize("workers", [-1, 1.5, True])
+def test_run_study_with_bad_workers(tmp_path: Path, workers: Any) -> None:
+    # The engine's check of workers, raised by run_study before anything is written.
+    with pytest.raises(ConfigError) as info:
+        paper.run_study(tmp_path / "study", speeds=[300], progress=False, workers=workers)
+    assert info.value.name == "workers"
+    assert info.value.value == repr(workers)
+    assert ">= 0" in info.value.expected
+    assert not (tmp_path / "study").exists()
+
+
 def test_run_study_with_an_unknown_input(tmp_path: Path) -> None:
     with pytest.raises(ConfigError) as info:
         paper.run_study(tmp_path, speeds=[300], progress=False, inputs=("realistic",))

@@ -434,6 +434,29 @@ def _killer(after: int) -> tuple[Any, list[int]]:
 
 
 @pytest.mark.core
+def test_paper_study_on_dask_equals_in_process(tmp_path: Path, cluster_client: Any) -> None:
+    # pantors.paper.run_study through the engine on Dask (client=) and in this process
+    # (workers=0): the same rows (exact), apart from the wall time of each run.
+    from pantors import paper
+
+    kw: dict[str, Any] = {
+        "speeds": [300.0],
+        "inputs": ("default",),
+        "overrides": {"x_end": 5.0},
+        "progress": False,
+    }
+    on_dask = paper.run_study(tmp_path / "dask", client=cluster_client, **kw)
+    here = paper.run_study(tmp_path / "here", workers=0, **kw)
+    assert on_dask.study_run is not None and on_dask.study_run.executor.startswith("dask")
+    assert on_dask.study_run.computed == 2 and not on_dask.failed
+
+    def strip(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+        return [{k: v for k, v in r.items() if k != "wall_time_s"} for r in rows]
+
+    assert strip(on_dask.rows) == strip(here.rows)
+
+
+@pytest.mark.core
 def test_killed_dask_worker_loses_no_case(
     tmp_path: Path, reference: Any, cluster_client: Any
 ) -> None:
@@ -644,16 +667,31 @@ def test_failed_case_is_stored_and_rerun_only_when_asked(tmp_path: Path) -> None
 
 
 def test_builtin_specs_run_the_cases_of_paper_and_validate() -> None:
+    from pantors import paper as paper_study
     from pantors.simulation import build_config
     from pantors.validation import analysis_section
 
     assert {"paper", "en50318"} <= set(study.spec.builtin_specs())
     paper = study.load_spec("paper")
-    assert paper.shape == (7, 2)
+    assert paper.shape == (7, 2, 2)
     for case in paper.cases():
-        speed, control = case.coords["speed_kmh"], case.coords["control.kind"]
-        assert case.config == build_config(speed, control, scenario="paper2013")
+        speed, control = case.coords["speed_kmh"], case.coords["control"]
+        overrides = paper_study.INPUTS[case.coords["input"]]
+        assert case.config == build_config(speed, control, overrides=overrides)
     assert paper.metrics.f_nominal == 54.0 and paper.metrics.section is None
+    # The same study as `pantors paper` with its defaults: the same store identity.
+    defaults = paper_study._spec(
+        paper_study.DEFAULT_SPEEDS,
+        paper_study.DEFAULT_CONTROLS,
+        paper_study.DEFAULT_INPUTS,
+        "paper2013",
+        None,
+        None,
+        54.0,
+        0.02,
+        20.0,
+    )
+    assert study.load_spec(defaults).fingerprint() == paper.fingerprint()
     en50318 = study.load_spec("en50318")
     for case in en50318.cases():
         assert case.config == build_config(case.coords["speed_kmh"], scenario="en50318")

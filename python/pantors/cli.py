@@ -2,7 +2,8 @@
 
 ::
 
-    pantors paper --out DIR [--workers N] [--speeds 100 150 ...] [--set solver.dt=5e-5]
+    pantors paper --out DIR [--workers N | --scheduler ADDRESS] [--speeds 100 150 ...]
+                [--set solver.dt=5e-5]
     pantors run --speed 300 --control vc [--scenario S] [--set x_end=50] [--plot f.png]
                 [--save r.npz]
     pantors config [--scenario S] [--set ...] [--toml | --schema | --list]
@@ -37,7 +38,7 @@ import math
 import os
 import sys
 import warnings
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -248,15 +249,38 @@ def build_parser() -> argparse.ArgumentParser:
     paper = sub.add_parser(
         "paper",
         help="run the study of Abdullah et al. (2013): figures and tables",
-        description="Run speeds 100-400 km/h with and without VC control in parallel "
-        "threads and write the figures (Figs. 6-10), results.csv and results.md.",
+        description="Run speeds 100-400 km/h with and without VC control through the "
+        "study engine (local processes or a dask.distributed scheduler, with a progress "
+        "bar) and write the figures (Figs. 6-10), results.csv and results.md. The cases "
+        "are kept in the study store OUT/cases.zarr: after an interruption (Ctrl-C) the "
+        "same command skips the finished cases and computes only the rest. The tables and "
+        "figures of a finished study are replaced only with --overwrite (which reuses the "
+        "store of the same study and replaces that of a study with other settings).",
     )
-    paper.add_argument("--out", required=True, type=Path, help="output folder")
-    paper.add_argument("--workers", type=int, default=None, help="threads (default: CPUs)")
+    paper.add_argument(
+        "--out", required=True, type=Path, help="output folder (the store: OUT/cases.zarr)"
+    )
+    paper.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="local processes (default: one per core; 0: in this process)",
+    )
+    paper.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="run on this dask.distributed scheduler (tcp://host:8786)",
+    )
     paper.add_argument(
         "--speeds", type=float, nargs="+", default=None, help="speeds, km/h (default 100..400)"
     )
     paper.add_argument("--controls", nargs="+", default=None, help="controls (default: none vc)")
+    paper.add_argument(
+        "--retry-failed",
+        action="store_true",
+        help="run again the cases that failed in an earlier run (kept in OUT/cases.zarr)",
+    )
     paper.add_argument("--no-progress", action="store_true", help="no progress bar")
     _overwrite_arg(paper)
     _scenario_args(paper)
@@ -356,25 +380,37 @@ def _lowpass(value: float) -> float | None:
 
 
 def _cmd_paper(args: argparse.Namespace) -> int:
-    from .paper import DEFAULT_CONTROLS, DEFAULT_SPEEDS, run_study
+    from .paper import DEFAULT_CONTROLS, DEFAULT_SPEEDS, STORE_NAME, run_study
     from .simulation import build_config
 
     overrides = _overrides(args.overrides)
     section = _section(args.section, build_config(scenario=args.scenario, overrides=overrides))
-    study = run_study(
-        args.out,
-        speeds=args.speeds or DEFAULT_SPEEDS,
-        controls=args.controls or DEFAULT_CONTROLS,
-        workers=args.workers,
-        scenario=args.scenario,
-        overrides=overrides,
-        section=section,
-        sample_interval=args.sample_interval,
-        lowpass_hz=_lowpass(args.lowpass),
-        progress=not args.no_progress,
-        overwrite=args.overwrite,
-    )
+    try:
+        with _dask_client(args.scheduler) as client:
+            study = run_study(
+                args.out,
+                speeds=args.speeds or DEFAULT_SPEEDS,
+                controls=args.controls or DEFAULT_CONTROLS,
+                workers=args.workers,
+                client=client,
+                scenario=args.scenario,
+                overrides=overrides,
+                section=section,
+                sample_interval=args.sample_interval,
+                lowpass_hz=_lowpass(args.lowpass),
+                progress=not args.no_progress,
+                overwrite=args.overwrite,
+                retry_failed=args.retry_failed,
+            )
+    except KeyboardInterrupt:
+        return _interrupted(args.out / STORE_NAME)
     print((study.out / "results.md").read_text(encoding="utf-8"))
+    run = study.study_run
+    if run is not None:
+        print(
+            f"{run.computed} case(s) run, {run.skipped} finished before, on {run.executor}; "
+            f"the cases are in {study.store}"
+        )
     print(f"wrote {len(study.files)} files to {study.out} in {study.wall_time:.1f} s:")
     for path in study.files:
         print(f"  {path}")
@@ -793,37 +829,53 @@ def _study_args(sub: Any) -> None:
     plot.add_argument("--axis", default=None, help="grid axis on the x axis (default: first)")
 
 
+@contextlib.contextmanager
+def _dask_client(address: str | None) -> Iterator[Any]:
+    """A ``dask.distributed.Client`` of the scheduler at ``address`` (None: no client),
+    closed at the end."""
+    if not address:
+        yield None
+        return
+    from distributed import Client
+
+    client = Client(address)
+    try:
+        yield client
+    finally:
+        client.close()
+
+
+def _interrupted(store: Path) -> int:
+    """Say how far an interrupted study got; the exit status of Ctrl-C."""
+    from . import study
+
+    counts = study.summary_counts(store) if study.is_store(store) else None
+    done = f"{counts['done'] + counts['failed']} of {counts['cells']}" if counts else "no"
+    print(
+        f"pantors: interrupted: {done} cases are stored in {store}; run the same command "
+        "again to do the rest",
+        file=sys.stderr,
+    )
+    return 130
+
+
 def _cmd_study(args: argparse.Namespace) -> int:
     from . import study
 
     if args.study_command == "run":
-        client = None
-        if args.scheduler:
-            from distributed import Client
-
-            client = Client(args.scheduler)
         try:
-            report = study.run(
-                args.spec,
-                args.out,
-                client=client,
-                workers=args.workers,
-                retries=args.retries,
-                progress=not args.no_progress,
-                retry_failed=args.retry_failed,
-            )
+            with _dask_client(args.scheduler) as client:
+                report = study.run(
+                    args.spec,
+                    args.out,
+                    client=client,
+                    workers=args.workers,
+                    retries=args.retries,
+                    progress=not args.no_progress,
+                    retry_failed=args.retry_failed,
+                )
         except KeyboardInterrupt:
-            counts = study.summary_counts(args.out) if study.is_store(args.out) else None
-            done = f"{counts['done'] + counts['failed']} of {counts['cells']}" if counts else "no"
-            print(
-                f"pantors: interrupted: {done} cases are stored in {args.out}; run the "
-                "same command again to do the rest",
-                file=sys.stderr,
-            )
-            return 130
-        finally:
-            if client is not None:
-                client.close()
+            return _interrupted(args.out)
         print(
             f"{report.computed} case(s) run, {report.skipped} finished before, "
             f"{report.failed} failed, in {report.wall_time:.1f} s on {report.executor}"

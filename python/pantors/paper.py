@@ -1,8 +1,10 @@
 """The paper's study: speeds 100-400 km/h with and without vibration-cancellation control.
 
-:func:`run_study` runs every (speed, control) case of Abdullah et al. (2013) in parallel
-threads (the core releases the GIL), evaluates each one with :mod:`pantors.metrics` and
-writes into the output folder:
+:func:`run_study` runs every (speed, control) case of Abdullah et al. (2013) through the
+study engine (:func:`pantors.study.run`: a local process pool with one process per core by
+default, this process with ``workers=0``, or a Dask cluster with ``client``), which
+evaluates each one with :mod:`pantors.metrics` and keeps it in the study store
+``cases.zarr`` of the output folder, and writes into the output folder:
 
 * ``contact_force_300kmh.png``, ``contact_force_350kmh.png``, ``contact_force_400kmh.png``:
   f1V and f1VC against position with the 54 N line (the paper's Figs. 6-8), the run-in and
@@ -34,6 +36,16 @@ eq. (2) change over the phases.
 run-in and run-out zones (:func:`pantors.sections.end_zones`) are written beside the table,
 with the share of the full-resolution CF that falls in them.
 
+**Store, resume and overwrite.** ``OUT/cases.zarr`` is a study store
+(:mod:`pantors.study.store`; axes ``speed_kmh``, ``input``, ``control``; the contact force
+and position of every case as series, for the figures). The tables and figures are made
+from it at the end. An interrupted study (Ctrl-C) keeps its finished cases there, and the
+same call (the same command) again computes only the rest: no ``overwrite`` is needed, as
+the tables were not written yet. The tables, figures and study.json of a finished study
+are replaced only with ``overwrite``; that reuses the store of the same study (same
+configurations, same pantors version: same results) and replaces a store of a study with
+other settings, which is an error without it.
+
 ``pantors paper --out DIR`` is the command-line entry point.
 """
 
@@ -43,20 +55,23 @@ import csv
 import json
 import math
 import os
+import shutil
 import time
 from collections.abc import Callable, Mapping, Sequence
-from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from . import _io, _native
 from .config import _value_text
-from .errors import ConfigError, PantorsError
-from .metrics import Section, cost_function_full, summary
+from .errors import ConfigError, OutputFileError
+from .metrics import Section
 from .result import CaseResult
 from .sections import end_zones
-from .simulation import build_config, run_case
+from .simulation import build_config
+
+if TYPE_CHECKING:
+    from .study import Case, StudyRun
 
 __all__ = [
     "DEFAULT_CONTROLS",
@@ -64,6 +79,7 @@ __all__ = [
     "DEFAULT_SPEEDS",
     "FIGURE_SPEEDS",
     "INPUTS",
+    "STORE_NAME",
     "STRESS_INPUT",
     "Study",
     "run_study",
@@ -123,14 +139,33 @@ COLUMNS: dict[str, str] = {
 }
 
 
+#: The study store inside the output folder: every case's metrics, record and series.
+STORE_NAME = "cases.zarr"
+#: The time series kept for every case (for the contact-force figures).
+CHANNELS: tuple[str, ...] = ("contact_force", "contact_position")
+
+
 @dataclass
 class Study:
-    """What :func:`run_study` produced."""
+    """What :func:`run_study` produced.
+
+    Attributes:
+        out: the output folder.
+        rows: one row per (input, speed, control), with the columns of ``results.csv``
+            (and ``cf_phase_values``, eq. (2) at each sampling phase).
+        files: the tables, figures and study.json written.
+        wall_time: wall time of this call, s.
+        store: the study store of the cases (``out / "cases.zarr"``).
+        study_run: what the study engine did in this call (``computed``: cases run now,
+            ``skipped``: cases found finished in the store), or None.
+    """
 
     out: Path
     rows: list[dict[str, Any]]
     files: list[Path] = field(default_factory=list)
     wall_time: float = 0.0
+    store: Path | None = None
+    study_run: StudyRun | None = None
 
     @property
     def failed(self) -> list[dict[str, Any]]:
@@ -138,61 +173,53 @@ class Study:
         return [row for row in self.rows if row.get("error")]
 
 
-def _in_zones(result: CaseResult, f_nominal: float, section: Section) -> float | None:
-    """Share of the full-resolution CF in the run's end zones, % (None: no zones)."""
-    zones = end_zones(result)
-    if zones is None or section is not None:
-        return None
-    total = cost_function_full(result, f_nominal, "whole")
-    part = sum(
-        cost_function_full(result, f_nominal, z)
-        for z in (zones.run_in, zones.run_out)
-        if z is not None and z[1] > z[0]
-    )
-    return 100.0 * part / total if total else None
-
-
 def _row(
-    speed: float,
-    control: str,
-    result: CaseResult,
-    metrics: Mapping[str, Any],
-    input_name: str = "default",
+    speed: float, control: str, record: Mapping[str, Any], input_name: str = "default"
 ) -> dict[str, Any]:
-    uplift = metrics["max_support_uplift"]
+    """The row of one finished case, from its record in the study store."""
+    m = record["metrics"]
+    uplift = m["uplift"]
+    stats = record.get("stats") or {}
+    in_zones = m.get("cf_full_end_zones")
+    # The share of the full-resolution CF in the end zones, for a whole-run evaluation.
+    share = (
+        100.0 * in_zones / m["cf_full"]
+        if record.get("section") is None and in_zones is not None and m["cf_full"]
+        else None
+    )
     return {
         "input": input_name,
         "speed_kmh": speed,
         "control": control,
-        "cf_Nm": metrics["cf"],
-        "cf_phase_min_Nm": metrics["cf_phase_min"],
-        "cf_phase_max_Nm": metrics["cf_phase_max"],
-        "cf_full_Nm": metrics["cf_full"],
-        "cf_full_end_zones_percent": metrics.get("cf_full_end_zones_percent"),
-        "aliasing": "yes" if metrics.get("aliasing") else "no",
-        "cf_phase_values": list(metrics.get("cf_phase_values", [])),
-        "contact_loss_percent": metrics["contact_loss_percent"],
-        "mean_N": metrics["mean"],
-        "std_N": metrics["std"],
-        "max_N": metrics["max"],
-        "min_N": metrics["min"],
-        "mean_plus_3sigma_N": metrics["mean_plus_3sigma"],
-        "mean_minus_3sigma_N": metrics["mean_minus_3sigma"],
+        "cf_Nm": m["cf"],
+        "cf_phase_min_Nm": m["cf_phase_min"],
+        "cf_phase_max_Nm": m["cf_phase_max"],
+        "cf_full_Nm": m["cf_full"],
+        "cf_full_end_zones_percent": share,
+        "aliasing": "yes" if record.get("aliasing") else "no",
+        "cf_phase_values": list(record.get("cf_phase_values") or []),
+        "contact_loss_percent": 100.0 * m["contact_loss"],
+        "mean_N": m["mean"],
+        "std_N": m["std"],
+        "max_N": m["max"],
+        "min_N": m["min"],
+        "mean_plus_3sigma_N": m["mean_plus_3sigma"],
+        "mean_minus_3sigma_N": m["mean_minus_3sigma"],
         "max_support_uplift_mm": None if uplift is None else 1e3 * uplift,
-        "wall_time_s": result.wall_time,
-        "steps": result.stats.get("steps"),
-        "newton_iterations": result.stats.get("newton_iterations"),
-        "warnings": "; ".join(result.warnings),
+        "wall_time_s": record.get("run_wall_time"),
+        "steps": stats.get("steps"),
+        "newton_iterations": stats.get("newton_iterations"),
+        "warnings": "; ".join(record.get("warnings") or []),
         "error": "",
     }
 
 
 def _failed_row(
-    speed: float, control: str, error: Exception, input_name: str = "default"
+    speed: float, control: str, error: str, input_name: str = "default"
 ) -> dict[str, Any]:
     row: dict[str, Any] = dict.fromkeys(COLUMNS)
     row.update(input=input_name, speed_kmh=speed, control=control, warnings="")
-    row["error"] = f"{type(error).__name__}: {error}"
+    row["error"] = error
     return row
 
 
@@ -208,12 +235,95 @@ def _overrides_for(overrides: Mapping[str, Any] | None, input_name: str) -> dict
     return {**dict(overrides or {}), **INPUTS[input_name]}
 
 
+def _spec(
+    speeds: Sequence[float],
+    controls: Sequence[str],
+    inputs: Sequence[str],
+    scenario: str | os.PathLike[str] | Mapping[str, Any] | None,
+    overrides: Mapping[str, Any] | None,
+    section: Section,
+    f_nominal: float,
+    sample_interval: float,
+    lowpass_hz: float | None,
+) -> dict[str, Any]:
+    """The study specification (:mod:`pantors.study.spec`) of :func:`run_study`.
+
+    Axes ``speed_kmh``, ``input`` (each input's overrides) and ``control``. The user's
+    overrides go into the base, except those of ``control``, which go with each control
+    (as :func:`pantors.build_config` applies the overrides after the control).
+    """
+    from .study.spec import _flatten
+
+    flat = _flatten("", dict(overrides or {}), {})
+    is_control = [k for k in flat if k == "control" or k.startswith("control.")]
+    control_set = {k: flat[k] for k in is_control}
+    base = {k: v for k, v in flat.items() if k not in control_set}
+    if scenario is None:
+        base_scenario: Any = {}
+    elif isinstance(scenario, Mapping):
+        base_scenario = dict(scenario)
+    else:
+        base_scenario = os.fspath(scenario)
+    metrics: dict[str, Any] = {
+        "f_nominal": float(f_nominal),
+        "sample_interval": float(sample_interval),
+        "lowpass_hz": lowpass_hz,
+    }
+    if section is not None:
+        metrics["section"] = [float(x) for x in section]
+    return {
+        "name": "Abdullah et al. (2013): pantors paper",
+        "base": {"scenario": base_scenario, "overrides": base},
+        "metrics": metrics,
+        "grid": [
+            {"key": "speed_kmh", "values": list(speeds)},
+            {"axis": "input", "cases": [{"label": n, "set": INPUTS[n]} for n in inputs]},
+            {
+                "axis": "control",
+                "cases": [
+                    {"label": c, "set": {"control.kind": c, **control_set}} for c in controls
+                ],
+            },
+        ],
+        "channels": list(CHANNELS),
+    }
+
+
+def _prepare_store(store: Path, fingerprint: str, *, overwrite: bool) -> None:
+    """Check the study store before any case runs: resume the same study's, replace
+    another study's only with ``overwrite``, never follow a symlink."""
+    from .study.errors import StudyStoreError
+    from .study.store import store_fingerprint
+
+    if store.is_symlink():
+        raise OutputFileError(
+            f"cannot use {str(store)!r} as the study store: it is a symlink (pantors does "
+            "not write through symlinks); remove it",
+            str(store),
+            "a folder that is not a symlink",
+        )
+    found = store_fingerprint(store) if store.is_dir() else None
+    if found is None or found == fingerprint:
+        return  # new, or the same study's store: resumed (another path: the engine says)
+    if not overwrite:
+        raise StudyStoreError(
+            f"{str(store)!r} holds the cases of a study with other settings (speeds, "
+            "controls, inputs, scenario, overrides, metric settings or pantors version): "
+            "pass --overwrite (overwrite=True) to replace it, or choose another folder",
+            "out",
+            str(store),
+            "the store of the same study, or overwrite",
+        )
+    shutil.rmtree(store)
+
+
 def run_study(
     out: str | os.PathLike[str],
     *,
     speeds: Sequence[float] = DEFAULT_SPEEDS,
     controls: Sequence[str] = DEFAULT_CONTROLS,
     workers: int | None = None,
+    client: Any = None,
     scenario: str | os.PathLike[str] | Mapping[str, Any] | None = "paper2013",
     overrides: Mapping[str, Any] | None = None,
     section: Section = None,
@@ -222,17 +332,35 @@ def run_study(
     lowpass_hz: float | None = 20.0,
     figure_speeds: Sequence[float] = FIGURE_SPEEDS,
     progress: bool = True,
-    on_result: Callable[[CaseResult], None] | None = None,
+    on_case: Callable[[Case, dict[str, Any]], None] | None = None,
     overwrite: bool = False,
     inputs: Sequence[str] = DEFAULT_INPUTS,
+    retry_failed: bool = False,
 ) -> Study:
-    """Run the study and write its figures and tables into ``out``.
+    """Run the study through the study engine and write its figures and tables into ``out``.
+
+    The cases run in :func:`pantors.study.run` into the study store ``out/cases.zarr``
+    (one case per speed, input and control; inputs that resolve to the same
+    configuration run once). The tables and figures are made from that store.
+
+    **Resume and overwrite.** An interrupted call (Ctrl-C) leaves the finished cases in
+    the store; the same call again skips them and computes only the rest (no
+    ``overwrite`` needed: the tables are written only at the end). The tables, figures
+    and study.json of a finished study are not replaced without ``overwrite``. With
+    ``overwrite``, a store of the same study is reused as it is (its cases are not
+    computed again: same configuration and pantors version, same result); a store left
+    by a study with other settings is replaced. Without ``overwrite``, such a store is
+    an error.
 
     Args:
         out: output folder (created if needed).
         speeds: speeds, km/h.
-        controls: controls, as accepted by :func:`pantors.run_case` (strings).
-        workers: parallel threads; default ``os.cpu_count()``.
+        controls: controls, names as accepted by :func:`pantors.run_case` (``"none"``,
+            ``"vc"``).
+        workers: processes of the engine's local pool; default one per core; 0 runs the
+            cases one after the other in this process. Ignored with ``client``.
+        client: a ``dask.distributed.Client``: run the cases on its cluster (the engine
+            does not close it).
         scenario, overrides: as for :func:`pantors.run_case`, applied to every case.
         section: ``(x_from, x_to)`` evaluated by the metrics; None: the default section
             (the whole run on the paper's 2-span line).
@@ -240,27 +368,41 @@ def run_study(
         lowpass_hz: filter of the statistics (not of CF nor of the contact loss).
         figure_speeds: speeds that get a contact-force figure (those that were run; the
             highest speed run when none of them was).
-        progress: show a progress bar on stderr.
-        on_result: called with every CaseResult as it completes (e.g. to save it).
-        overwrite: replace the files of an earlier study in ``out``; without it an
-            existing one is an error, raised before any case runs.
+        progress: show the engine's progress bar on stderr.
+        on_case: called in this process with each case (:class:`pantors.study.Case`) and
+            its record after it is stored (:func:`pantors.study.run`).
+        overwrite: replace the tables and figures of an earlier study in ``out`` (see
+            above); without it existing ones are an error, raised before any case runs.
         inputs: body inputs, names of :data:`INPUTS` (``"default"``, ``"stress"``); the
             overrides of an input are applied after ``overrides``.
+        retry_failed: run again the cases that failed in an earlier call (by default a
+            failed case in the store counts as finished, as in :func:`pantors.study.run`).
 
     Returns:
-        The rows and the files written. Failed cases appear as rows with an ``error``;
-        the others are still evaluated and plotted.
+        The rows, the files written, the store and the engine's counts. Failed cases
+        appear as rows with an ``error``; the others are still evaluated and plotted.
 
     Raises:
         ConfigError: before any case runs, when the scenario or an override is invalid.
         OutputFileError: before any case runs, when ``out`` is a file or holds files of
-            an earlier study (a symlink among them included) and ``overwrite`` is False.
-        ConfigError: (also a ValueError) no speed, control or input, or an unknown input
-            name; raised before any case runs.
+            an earlier study (a symlink among them included) and ``overwrite`` is False,
+            or when ``out/cases.zarr`` is a symlink.
+        StudyStoreError: (a ConfigError) before any case runs, when ``out/cases.zarr``
+            is the store of a study with other settings and ``overwrite`` is False, or
+            is not a study store.
+        ConfigError: (also a ValueError) no speed, control or input, an unknown input
+            name, or ``workers`` not an integer >= 0; raised before any case runs.
+        KeyboardInterrupt: on Ctrl-C, after the finished cases are stored; call again
+            with the same arguments to compute the rest.
     """
+    from .study import case_records, case_result, load_spec
+    from .study import run as run_engine
+    from .study.engine import check_workers
+
+    check_workers(workers)
     out = Path(out)
-    speeds = [float(s) for s in speeds]
-    controls = list(controls)
+    speeds = list(dict.fromkeys(float(s) for s in speeds))
+    controls = list(dict.fromkeys(controls))
     inputs = list(dict.fromkeys(inputs))
     for name, given in (("speeds", speeds), ("controls", controls), ("inputs", inputs)):
         if not given:
@@ -272,22 +414,58 @@ def run_study(
                 f"at least one of the {name}",
             )
     # Validate every case before starting any: a typo fails at once, not after minutes.
-    # Inputs that resolve to the same configuration run once (``same_as``).
-    same_as: dict[str, str] = {}
-    first_config: dict[str, dict[str, Any]] = {}
-    for name in inputs:
-        cfgs = {
-            (speed, control): build_config(
-                speed, control, scenario=scenario, overrides=_overrides_for(overrides, name)
+    configs = {
+        (name, speed, control): build_config(
+            speed, control, scenario=scenario, overrides=_overrides_for(overrides, name)
+        )
+        for name in inputs
+        for speed in speeds
+        for control in controls
+    }
+    for control in controls:
+        if not isinstance(control, str):
+            raise ConfigError(
+                f"controls: {_value_text(control)} is not a control name; the study takes "
+                "names such as 'none' and 'vc'",
+                "controls",
+                _value_text(control),
+                "control names ('none', 'vc')",
             )
-            for speed in speeds
-            for control in controls
-        }
-        for other in first_config:
-            if other not in same_as and first_config[other] == cfgs:
+    spec = load_spec(
+        _spec(
+            speeds,
+            controls,
+            inputs,
+            scenario,
+            overrides,
+            section,
+            f_nominal,
+            sample_interval,
+            lowpass_hz,
+        )
+    )
+    cases = {
+        (c.coords["input"], c.coords["speed_kmh"], c.coords["control"]): c for c in spec.cases()
+    }
+    for key, config in configs.items():
+        if cases[key].config != config:
+            raise ConfigError(
+                f"the study engine resolves the case {key[0]} {key[1]:g} km/h {key[2]} "
+                "differently from pantors.build_config with these overrides: "
+                f"{_value_text(dict(overrides or {}))}",
+                "overrides",
+                _value_text(dict(overrides or {})),
+                "overrides that resolve the same in both (report this as a bug)",
+            )
+    # Inputs that resolve to the same configurations run once (``same_as``).
+    same_as: dict[str, str] = {}
+    for i, name in enumerate(inputs):
+        for other in inputs[:i]:
+            if other not in same_as and all(
+                cases[name, s, c].hash == cases[other, s, c].hash for s in speeds for c in controls
+            ):
                 same_as[name] = other
                 break
-        first_config[name] = cfgs
     _native.core("run_case_json")  # fail early when the extension is not built
     plotted = [s for s in speeds if any(math.isclose(s, f) for f in figure_speeds)]
     if not plotted:
@@ -299,60 +477,35 @@ def run_study(
         names += [_figure_name(s, suffix) for s in plotted]
         names += [f"{stem}{suffix}.png" for stem in _METRIC_FIGURES]
     _io.plan_in_folder(out, names, overwrite=overwrite)
+    store = out / STORE_NAME
+    _prepare_store(store, spec.fingerprint(), overwrite=overwrite)
     out.mkdir(parents=True, exist_ok=True)
-    run_inputs = [n for n in inputs if n not in same_as]
-    # slowest (lowest speed) first
-    jobs = [(n, s, c) for s in sorted(speeds) for n in run_inputs for c in controls]
-    kept: dict[tuple[str, float, str], CaseResult] = {}
-    rows: dict[tuple[str, float, str], dict[str, Any]] = {}
     start = time.perf_counter()
-
-    def job(name: str, speed: float, control: str) -> tuple[CaseResult, dict[str, Any]]:
-        result = run_case(
-            speed, control, scenario=scenario, overrides=_overrides_for(overrides, name)
-        )
-        metrics = summary(
-            result,
-            f_nominal=f_nominal,
-            sample_interval=sample_interval,
-            section=section,
-            lowpass_hz=lowpass_hz,
-        )
-        metrics["cf_full_end_zones_percent"] = _in_zones(result, f_nominal, metrics["section"])
-        return result, metrics
-
-    from tqdm import tqdm
-
-    bar = tqdm(total=len(jobs), desc="pantors paper", unit="case", disable=not progress)
-    with ThreadPoolExecutor(max_workers=workers or os.cpu_count() or 1) as pool:
-        futures = {pool.submit(job, n, s, c): (n, s, c) for n, s, c in jobs}
-        for future in as_completed(futures):
-            name, speed, control = futures[future]
-            try:
-                result, metrics = future.result()
-            except (PantorsError, ValueError) as exc:
-                rows[name, speed, control] = _failed_row(speed, control, exc, name)
-                note = f"{name} {speed:g} km/h {control}: FAILED"
-            else:
-                rows[name, speed, control] = _row(speed, control, result, metrics, name)
-                if speed in plotted:
-                    kept[name, speed, control] = result
-                if on_result is not None:
-                    on_result(result)
-                note = (
-                    f"{name} {speed:g} km/h {control}: CF {metrics['cf']:.4g} N m "
-                    f"(full {metrics['cf_full']:.4g})"
-                )
-            bar.set_postfix_str(note, refresh=False)
-            bar.update(1)
-    bar.close()
-    for name, other in same_as.items():
-        for key in [k for k in rows if k[0] == other]:
-            rows[name, key[1], key[2]] = {**rows[key], "input": name}
-        for key in [k for k in kept if k[0] == other]:
-            kept[name, key[1], key[2]] = kept[key]
+    report = run_engine(
+        spec,
+        store,
+        client=client,
+        workers=workers,
+        progress=progress,
+        retry_failed=retry_failed,
+        on_case=on_case,
+        label="pantors paper",
+    )
+    records = case_records(store)
+    rows: dict[tuple[str, float, str], dict[str, Any]] = {}
+    kept: dict[tuple[str, float, str], CaseResult] = {}
+    for (name, speed, control), case in cases.items():
+        record = records[case.hash]
+        if record.get("status") != "done":
+            rows[name, speed, control] = _failed_row(speed, control, record["error"], name)
+            continue
+        rows[name, speed, control] = _row(speed, control, record, name)
+        if speed in plotted:
+            kept[name, speed, control] = case_result(store, case.hash)
     ordered = [rows[n, s, c] for n in inputs for s in speeds for c in controls]
-    study = Study(out, ordered, wall_time=time.perf_counter() - start)
+    study = Study(
+        out, ordered, wall_time=time.perf_counter() - start, store=store, study_run=report
+    )
     zones = None
     for key in sorted(kept):
         zones = end_zones(kept[key])
@@ -365,7 +518,9 @@ def run_study(
         "f_nominal": f_nominal,
         "sample_interval": sample_interval,
         "lowpass_hz": lowpass_hz,
-        "workers": workers or os.cpu_count() or 1,
+        "workers": workers if workers is not None else os.cpu_count() or 1,
+        "executor": report.executor,
+        "store": STORE_NAME,
         "inputs": {n: {"overrides": INPUTS[n], "same_as": same_as.get(n)} for n in inputs},
         "end_zones": None if zones is None else zones.as_dict(),
     }
@@ -386,9 +541,7 @@ def run_study(
             n,
             overwrite=overwrite,
         )
-    config = build_config(
-        speeds[0], controls[0], scenario=scenario, overrides=_overrides_for(overrides, inputs[0])
-    )
+    config = configs[inputs[0], speeds[0], controls[0]]
     meta = {"settings": settings, "wall_time": study.wall_time, "config": config, "rows": ordered}
     text = json.dumps(meta, indent=1, default=str)
     study.files.append(_io.write_text(out / "study.json", text, overwrite=overwrite))

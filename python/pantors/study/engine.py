@@ -26,6 +26,7 @@ keeps every finished case and the same command skips them when run again.
 from __future__ import annotations
 
 import math
+import numbers
 import os
 import signal
 import socket
@@ -40,7 +41,8 @@ from pathlib import Path
 from typing import Any
 
 from .. import _native
-from ..errors import PantorsError
+from ..config import _value_text
+from ..errors import ConfigError, PantorsError
 from .errors import StudyError
 from .spec import Case, MetricSettings, StudySpec, load_spec, package_version
 from .store import StudyStore, open_study
@@ -346,6 +348,25 @@ class _Dask:
 # --------------------------------------------------------------------------------------
 
 
+def check_workers(workers: Any) -> None:
+    """Check a ``workers`` argument of :func:`run`: None or an integer >= 0.
+
+    Raises:
+        ConfigError: naming ``workers``, its value and the valid range.
+    """
+    if workers is None:
+        return
+    if not isinstance(workers, numbers.Integral) or isinstance(workers, bool) or workers < 0:
+        text = _value_text(workers)
+        raise ConfigError(
+            f"workers = {text} is invalid: expected an integer >= 0 (0: in this process), "
+            "or None for one process per core",
+            "workers",
+            text,
+            "an integer >= 0, or None",
+        )
+
+
 def run(
     spec: StudySpec | Mapping[str, Any] | str | os.PathLike[str],
     out: str | os.PathLike[str],
@@ -356,6 +377,7 @@ def run(
     progress: bool = True,
     retry_failed: bool = False,
     on_case: Callable[[Case, Record], None] | None = None,
+    label: str = "pantors study",
 ) -> StudyRun:
     """Run a study into the zarr store ``out``; resume it when ``out`` is its store.
 
@@ -371,17 +393,21 @@ def run(
         retry_failed: run again the cases that failed before (by default a failed case
             counts as finished: the same configuration fails the same way).
         on_case: called in this process after each case is stored.
+        label: the text before the progress bar.
 
     Returns:
         The counts of the run; ``.dataset()`` reads the results.
 
     Raises:
         StudySpecError, StudyStoreError: (ConfigErrors) before any case runs.
+        ConfigError: ``workers`` is not an integer >= 0 (nor None); before the store is
+            made.
         KeyboardInterrupt: on Ctrl-C, after the finished cases are stored.
         StudyError: a worker runs another pantors version.
     """
     from tqdm import tqdm
 
+    check_workers(workers)
     parsed = load_spec(spec)
     store = StudyStore.prepare(out, parsed)
     groups = dict(parsed.iter_unique())
@@ -407,9 +433,7 @@ def run(
         executor = _Serial()
     else:
         _native.core("run_case_json")  # fail early when the extension is not built
-        n = workers if workers is not None else (os.cpu_count() or 1)
-        if n < 0:
-            raise ValueError(f"workers = {n} must be >= 0 (0: in this process)")
+        n = int(workers) if workers is not None else (os.cpu_count() or 1)
         executor = _LocalPool(max(1, min(n, len(todo) or 1)), retries)
     report.executor = executor.name
     store.log(
@@ -420,7 +444,7 @@ def run(
     bar = tqdm(
         total=len(groups),
         initial=report.skipped,
-        desc="pantors study",
+        desc=label,
         unit="case",
         disable=not progress,
         file=sys.stderr,
