@@ -88,14 +88,14 @@ def test_frf_jacobian_matches_finite_differences() -> None:
     for inp in identify.INPUTS:
         for kind in identify.KINDS:
             for out in range(3):
-                h, dh = identify._frf(p, 3, omega, inp, out, kind, jacobian=True)
+                h, dh = identify.model._frf(p, 3, omega, inp, out, kind, jacobian=True)
                 assert dh is not None
                 for j in range(p.size):
                     up, down = p.copy(), p.copy()
                     up[j] *= math.exp(1e-6)
                     down[j] *= math.exp(-1e-6)
-                    hp, _ = identify._frf(up, 3, omega, inp, out, kind)
-                    hm, _ = identify._frf(down, 3, omega, inp, out, kind)
+                    hp, _ = identify.model._frf(up, 3, omega, inp, out, kind)
+                    hm, _ = identify.model._frf(down, 3, omega, inp, out, kind)
                     fd = (hp - hm) / 2e-6
                     err = np.max(np.abs(fd - p[j] * dh[:, j]))
                     assert err <= 1e-7 * np.max(np.abs(h)), (inp, kind, out, j)
