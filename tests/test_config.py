@@ -143,7 +143,7 @@ def test_the_same_kind_merges() -> None:
 
 def test_control_argument_and_control_overrides() -> None:
     cfg = pantors.build_config(300, "vc", control__saturation=100.0)
-    assert cfg["control"] == {"kind": "vc", "saturation": 100.0, "lever_length": 1.0}
+    assert cfg["control"] == {"kind": "vc", "saturation": 100.0}
 
 
 def test_control_none_keeps_the_scenarios_control(tmp_path: Path) -> None:
@@ -293,6 +293,17 @@ def test_unknown_key_in_a_file_names_the_file(tmp_path: Path) -> None:
     with pytest.raises(UnknownKeyError) as info:
         resolve_config(path)
     assert info.value.name == "wire.tensoin"
+    assert str(path) in str(info.value)
+
+
+def test_the_removed_lever_length_is_an_unknown_key(tmp_path: Path) -> None:
+    # control.lever_length was accepted and validated but changed nothing; an old
+    # scenario file that sets it fails like any other unknown key.
+    path = tmp_path / "old.toml"
+    path.write_text('[control]\nkind = "vc"\nlever_length = 1.0\n', encoding="utf-8")
+    with pytest.raises(UnknownKeyError) as info:
+        resolve_config(path)
+    assert info.value.name == "control.lever_length"
     assert str(path) in str(info.value)
 
 

@@ -87,7 +87,7 @@ def test_spec_cases_and_axes() -> None:
     assert len(cases) == N_CASES
     case = cases[-1]
     assert case.coords == {"speed_kmh": 300.0, "control.kind": "vc", "sample": 4}
-    assert case.config["control"] == {"kind": "vc", "lever_length": 1.0}
+    assert case.config["control"] == {"kind": "vc"}
     assert case.config["wire"]["tension"] == spec.samples()["wire.tension"][4]
     assert case.config["duration"] == 0.3
     assert len({c.hash for c in cases}) == N_CASES
@@ -171,7 +171,7 @@ def test_dotted_keys_of_lists_trailing_and_cases_axes() -> None:
                     "cases": [
                         {"label": "nominal"},
                         {"label": "stiff contact", "scale": {"contact.stiffness": 2.0}},
-                        {"label": "vc", "set": {"control": {"kind": "vc", "lever_length": 0.8}}},
+                        {"label": "vc", "set": {"control": {"kind": "vc", "saturation": 80.0}}},
                     ],
                 },
             ],
@@ -189,7 +189,7 @@ def test_dotted_keys_of_lists_trailing_and_cases_axes() -> None:
     assert config["trailing"][0]["distance"] == 15.0
     assert config["pantograph"]["masses"] == [10.0, 5.0, 10.38]
     assert config["contact"]["stiffness"] == 2.0 * 39000.0
-    assert by[5.0, 12.0, "vc"]["control"] == {"kind": "vc", "lever_length": 0.8}
+    assert by[5.0, 12.0, "vc"]["control"] == {"kind": "vc", "saturation": 80.0}
 
 
 # The acceptance criteria: bad specifications fail before any case runs, naming the key.

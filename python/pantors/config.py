@@ -576,10 +576,7 @@ TAGGED_SECTIONS: dict[str, TaggedSection] = {
         "none",
         {
             "none": {},
-            "vc": {
-                **_ACTUATOR,
-                "lever_length": _pos(1.0, "m", "length l_f2 of the lower frame (eq. 3)"),
-            },
+            "vc": {**_ACTUATOR},
             "transfer_function": {
                 "num": Field(
                     "floats", _REQUIRED, min_len=1, doc="numerator, descending powers of s"

@@ -32,7 +32,6 @@ fn paper_case(vc: bool) -> CaseConfig {
         cfg.control = ControlSpec::Vc {
             actuator_bandwidth_hz: None,
             saturation: None,
-            lever_length: 1.0,
         };
     }
     cfg

@@ -20,7 +20,6 @@ fn main() {
         cfg.control = ControlSpec::Vc {
             actuator_bandwidth_hz: None,
             saturation: None,
-            lever_length: 1.0,
         };
     }
     if let Some(dt) = args.get(3).and_then(|s| s.parse().ok()) {

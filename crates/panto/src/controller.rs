@@ -57,10 +57,6 @@
 //! input produces a constant force from the first step. If `A` is singular (a pure
 //! integrator, no finite steady state) the state starts at zero instead. For `vc` the
 //! start force is `−(k_{n−1} y_B(0) + c_{n−1} ẏ_B(0))`.
-//!
-//! The torque on the lower frame, paper eq. (3), is `τ = f_c·l_f2`
-//! ([`Controller::torque`]), with `l_f2 = lever_length` for `vc` (default 1 m) and
-//! 1 m for the other laws.
 
 use nalgebra::{DMatrix, DVector};
 
@@ -110,10 +106,6 @@ impl MeasuredSignal {
     }
 }
 
-fn one() -> f64 {
-    1.0
-}
-
 /// The control law, serialised with a `kind` tag in snake case, e.g.
 /// `{"kind": "vc", "actuator_bandwidth_hz": 20.0}`.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize, Default)]
@@ -130,9 +122,6 @@ pub enum ControlSpec {
         /// Optional force limit in N (finite, `> 0`).
         #[serde(default)]
         saturation: Option<f64>,
-        /// Lower-frame length `l_f2` in m for the recorded torque (finite, `> 0`), default 1.
-        #[serde(default = "one")]
-        lever_length: f64,
     },
     /// Proper rational transfer function from the measured signal to the force;
     /// coefficients in descending powers of `s`.
@@ -401,7 +390,6 @@ pub struct Controller {
     law: Law,
     actuator: Option<Actuator>,
     saturation: Option<f64>,
-    lever_length: f64,
     dt: f64,
     /// Length of the steps being taken: `dt`, or a sub-step's ([`Controller::set_step`]).
     step_dt: f64,
@@ -500,21 +488,13 @@ impl Controller {
         if !(dt.is_finite() && dt > 0.0) {
             return Err(PantoError::invalid("dt", dt, "a finite time step > 0 s"));
         }
-        let (law, bandwidth, saturation, lever_length) = match spec {
-            ControlSpec::None => (Law::None, None, None, 1.0),
+        let (law, bandwidth, saturation) = match spec {
+            ControlSpec::None => (Law::None, None, None),
             ControlSpec::Vc {
                 actuator_bandwidth_hz,
                 saturation,
-                lever_length,
             } => {
                 pantograph.validate()?;
-                if !(lever_length.is_finite() && *lever_length > 0.0) {
-                    return Err(PantoError::invalid(
-                        "control.lever_length",
-                        lever_length,
-                        "a finite length > 0 m",
-                    ));
-                }
                 (
                     Law::Vc {
                         k: pantograph.roof_stiffness(),
@@ -522,7 +502,6 @@ impl Controller {
                     },
                     *actuator_bandwidth_hz,
                     *saturation,
-                    *lever_length,
                 )
             }
             ControlSpec::TransferFunction {
@@ -541,7 +520,6 @@ impl Controller {
                     },
                     *actuator_bandwidth_hz,
                     *saturation,
-                    1.0,
                 )
             }
             ControlSpec::StateSpace {
@@ -600,7 +578,6 @@ impl Controller {
                     },
                     *actuator_bandwidth_hz,
                     *saturation,
-                    1.0,
                 )
             }
         };
@@ -628,7 +605,6 @@ impl Controller {
             law,
             actuator: bandwidth.map(|bw| Actuator::new(bw, dt)),
             saturation,
-            lever_length,
             dt,
             step_dt: dt,
             force: 0.0,
@@ -795,16 +771,5 @@ impl Controller {
             act.y_prev = y;
         }
         self.force = f;
-    }
-
-    /// Torque on the lower frame for a control force `f` (N): `τ = f·l_f2` (paper
-    /// eq. 3), in N m.
-    pub fn torque(&self, f: f64) -> f64 {
-        f * self.lever_length
-    }
-
-    /// The lever length `l_f2` used by [`Controller::torque`], m.
-    pub fn lever_length(&self) -> f64 {
-        self.lever_length
     }
 }

@@ -215,11 +215,11 @@ fn body_signal_inputs_are_read_from_the_body_state() {
 }
 
 #[test]
-fn vc_law_sign_and_torque() {
+fn vc_law_sign() {
     // Reference: f_c = −(k3·y_B + c3·ẏ_B) with Table 2's k3 = 611.85 N/m, c3 = 50.92 N s/m
-    // (exact arithmetic), slope 0 (exogenous), torque τ = f_c·l_f2 (eq. 3).
+    // (exact arithmetic), slope 0 (exogenous).
     let p = PantographParams::paper2013();
-    let spec: ControlSpec = serde_json::from_str(r#"{"kind":"vc","lever_length":1.5}"#).unwrap();
+    let spec: ControlSpec = serde_json::from_str(r#"{"kind":"vc"}"#).unwrap();
     let mut c = Controller::new(&spec, &p, 1e-3).unwrap();
     assert_eq!(c.input_signal(), None);
     assert!(c.is_exogenous());
@@ -231,7 +231,6 @@ fn vc_law_sign_and_torque() {
     let (f, slope) = c.trial(0.0, &body);
     assert_eq!(f, -(611.85 * 0.002 + 50.92 * 0.05));
     assert_eq!(slope, 0.0);
-    assert_eq!(c.torque(f), f * 1.5);
     c.commit(0.0, &body);
     assert_eq!(c.force(), f);
     let d: ControlSpec = serde_json::from_str(r#"{"kind":"vc"}"#).unwrap();
@@ -240,9 +239,11 @@ fn vc_law_sign_and_torque() {
         ControlSpec::Vc {
             actuator_bandwidth_hz: None,
             saturation: None,
-            lever_length: 1.0
         }
     );
+    // The former `lever_length` changed nothing and was removed: an unknown field now.
+    let old = serde_json::from_str::<ControlSpec>(r#"{"kind":"vc","lever_length":1.5}"#);
+    assert!(old.unwrap_err().to_string().contains("lever_length"));
 }
 
 /// Strip displacement history of the paper pantograph on a moving roof, integrated
@@ -327,7 +328,6 @@ fn vc_cancels_body_vibration_in_the_chain() {
         &ControlSpec::Vc {
             actuator_bandwidth_hz: None,
             saturation: None,
-            lever_length: 1.0,
         },
         t_end,
         dt,
@@ -336,7 +336,6 @@ fn vc_cancels_body_vibration_in_the_chain() {
         &ControlSpec::Vc {
             actuator_bandwidth_hz: Some(50.0),
             saturation: None,
-            lever_length: 1.0,
         },
         t_end,
         dt,
@@ -400,17 +399,6 @@ fn validation_errors_name_the_parameter() {
         "control.saturation"
     );
     assert_eq!(err(&tf_spec(vec![1.0], vec![1.0], None, None), 0.0), "dt");
-    assert_eq!(
-        err(
-            &ControlSpec::Vc {
-                actuator_bandwidth_hz: None,
-                saturation: None,
-                lever_length: -1.0
-            },
-            1e-3
-        ),
-        "control.lever_length"
-    );
     let ss = |a: Vec<Vec<f64>>, b: Vec<f64>, c: Vec<f64>| ControlSpec::StateSpace {
         a,
         b,
@@ -444,7 +432,6 @@ fn validation_errors_name_the_parameter() {
         &ControlSpec::Vc {
             actuator_bandwidth_hz: None,
             saturation: None,
-            lever_length: 1.0,
         },
         &bad,
         1e-3,

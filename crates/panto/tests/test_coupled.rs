@@ -136,7 +136,6 @@ fn vc_cancels_body_vibration_on_rigid_wire() {
         ControlSpec::Vc {
             actuator_bandwidth_hz: None,
             saturation: None,
-            lever_length: 1.0,
         },
     ] {
         let mut cfg = rigid_case(

@@ -299,7 +299,6 @@ fn controllers_and_trailing_pantograph_match_nonlinear() {
         ControlSpec::Vc {
             actuator_bandwidth_hz: Some(20.0),
             saturation: Some(15.0),
-            lever_length: 1.0,
         },
         ControlSpec::TransferFunction {
             num: vec![0.3],
