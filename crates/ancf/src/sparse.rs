@@ -13,7 +13,7 @@
 //!   a **bordered banded LU** ([`crate::banded`]) for the matrices of this crate, and
 //!   **faer's simplicial sparse LU with partial pivoting** for everything else and as a
 //!   fallback. [`SparseLu::kind`] tells which one holds the current factorization.
-//! * [`spmv`] — `y = A x` for a pattern and its values (residual checks, tests).
+//! * [`spmv`] — `y = A x` for a pattern and its values (used by the tests' residual checks).
 //!
 //! # Why a bordered band
 //!
@@ -61,13 +61,21 @@
 //!
 //! # Why LU and not Cholesky
 //!
-//! The pattern is structurally symmetric, but the values are not: Rayleigh and
-//! dropper damping, the linearized contact force (which couples the pantograph
-//! head to the contact-wire DOFs with a one-sided, position-dependent stiffness)
-//! and the friction/tangent terms make the Newton iteration matrix unsymmetric and
-//! possibly indefinite. Cholesky (`LLᵀ`/`LDLᵀ`) would silently use one triangle
-//! only, so an LU is used (unpivoted in the band with the safety checks above, the
-//! border and the fallback with partial pivoting).
+//! The pattern is structurally symmetric, but the values need not be. In the iteration
+//! matrix `c_a·M + c_k·∂f/∂q + c_v·∂f/∂v` ([`crate::system`]) the Kelvin–Voigt rate terms
+//! of the elements' tangent stiffness are unsymmetric while the wire moves (material
+//! damping, [`CableElement::internal_force_jacobian`]); in the coupled pantograph system
+//! of the `panto` crate so are the contact Jacobian `G·Wᵀ` (through the contact damper's
+//! convective term) and the slope of a controller that feeds back a measured signal.
+//! A static Newton solve factorizes the stiffness alone, which can be indefinite. The other
+//! damping terms are symmetric: the wires' Rayleigh damping `α·M + β·K₀`
+//! ([`Model::set_rayleigh_damping`]), the vertical dampers of the links and the air drag;
+//! nothing in the crate models friction. Cholesky (`LLᵀ`/`LDLᵀ`) would silently use one
+//! triangle only, so an LU is used (unpivoted in the band with the safety checks above,
+//! the border and the fallback with partial pivoting).
+//!
+//! [`CableElement::internal_force_jacobian`]: crate::element::CableElement::internal_force_jacobian
+//! [`Model::set_rayleigh_damping`]: crate::Model::set_rayleigh_damping
 //!
 //! # Why faer's simplicial kernel
 //!
