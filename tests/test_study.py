@@ -593,6 +593,44 @@ def test_plots(tmp_path: Path, reference: Any) -> None:
     assert all(f.stat().st_size > 10_000 for f in files)
 
 
+@pytest.mark.core
+def test_spread_table_is_the_numpy_statistics_of_each_cell(
+    reference: Any, reference_store: Path, package_env: dict[str, str]
+) -> None:
+    # Reference: numpy on the same Dataset values (5 samples per grid cell); the table
+    # prints 4 significant digits, so each entry is compared after the same formatting.
+    table = study.reports.spread_table(reference, ("std", "contact_loss"))
+    rows = [line.split(" | ") for line in table.splitlines()[2:]]
+    assert len(rows) == 2 * 4  # 2 metrics x (2 speeds x 2 controls)
+    for row in rows:
+        metric = row[0].lstrip("| ").split(" ")[0]
+        speed, control = float(row[1]), row[2]
+        x = reference[metric].sel({"speed_kmh": speed, "control.kind": control}).values
+        x = (100.0 if metric == "contact_loss" else 1.0) * x
+        expected = [
+            x.size,
+            x.mean(),
+            np.std(x, ddof=1),
+            *np.quantile(x, (0.05, 0.5, 0.95)),
+            x.min(),
+            x.max(),
+        ]
+        assert int(row[3]) == expected[0] == 5
+        got = [r.rstrip(" |") for r in row[4:]]
+        assert got == [f"{v:.4g}" for v in expected[1:]]
+    with pytest.raises(ValueError, match="unknown metric 'nope'"):
+        study.reports.spread_table(reference, ("nope",))
+    out = subprocess.run(
+        [sys.executable, "-m", "pantors", "study", "status", str(reference_store), "--summary"],
+        capture_output=True,
+        text=True,
+        env=package_env,
+        check=True,
+    ).stdout
+    assert "| metric | speed_kmh | control.kind | n | mean |" in out
+    assert "| contact_loss (%) | 300 | vc | 5 |" in out and "| uplift (mm) |" in out
+
+
 def test_examples_are_valid_specifications() -> None:
     root = Path(__file__).resolve().parent.parent / "examples"
     sensitivity = study.load_spec(root / "en50318_sensitivity.toml")

@@ -807,6 +807,18 @@ def _study_args(sub: Any) -> None:
         action="store_true",
         help="also print the EN 50318 table (a study over speed_kmh, as `study run en50318`)",
     )
+    status.add_argument(
+        "--summary",
+        action="store_true",
+        help="also print the spread of each metric over the random axes (n, mean, std, "
+        "P5, P50, P95, min, max) per combination of the grid axes",
+    )
+    status.add_argument(
+        "--metrics",
+        nargs="+",
+        default=None,
+        help="metrics of --summary (default: std max min contact_loss uplift)",
+    )
     plot = actions.add_parser(
         "plot",
         help="draw the standard figures of a study",
@@ -893,6 +905,10 @@ def _cmd_study(args: argparse.Namespace) -> int:
             f"  {counts['done']} done, {counts['failed']} failed, {counts['pending']} not "
             f"run, of {counts['cells']} cases; {counts['wall_time']:.1f} s of case time"
         )
+        if args.summary:
+            from .study.reports import SPREAD_METRICS, spread_table
+
+            print(spread_table(args.store, args.metrics or SPREAD_METRICS), end="")
         if args.en50318:
             from .study.reports import en50318_report
 

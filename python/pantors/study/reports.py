@@ -1,4 +1,6 @@
-"""Tables made from a study store: the EN 50318 comparison of :mod:`pantors.validation`.
+"""Tables made from a study store: the Monte Carlo spread of each metric
+(:func:`spread_table`, ``pantors study status --summary``) and the EN 50318 comparison of
+:mod:`pantors.validation`.
 
 :func:`en50318_report` turns the store of the built-in specification ``en50318``
 (``pantors study run en50318 --out en50318.zarr``) into the
@@ -19,7 +21,13 @@ from typing import Any
 
 from .store import open_study
 
-__all__ = ["en50318_measured", "en50318_report", "en50318_spec", "validate_en50318_study"]
+__all__ = [
+    "en50318_measured",
+    "en50318_report",
+    "en50318_spec",
+    "spread_table",
+    "validate_en50318_study",
+]
 
 
 def en50318_measured(cell: Any) -> dict[str, float | None]:
@@ -129,3 +137,69 @@ def validate_en50318_study(
     report = en50318_report(store)
     report.wall_time = time.perf_counter() - start
     return report
+
+
+#: Metrics of :func:`spread_table` by default.
+SPREAD_METRICS: tuple[str, ...] = ("std", "max", "min", "contact_loss", "uplift")
+#: Quantiles of :func:`spread_table` (the 5th, 50th and 95th percentiles).
+SPREAD_QUANTILES: tuple[float, ...] = (0.05, 0.5, 0.95)
+
+
+def spread_table(
+    data: str | os.PathLike[str] | Any, metrics: Sequence[str] = SPREAD_METRICS
+) -> str:
+    """The spread of each metric over the random axes, per combination of the grid axes.
+
+    One Markdown row per grid cell and metric: the number of finished cases, the mean,
+    the standard deviation (``ddof = 1``), the 5th, 50th and 95th percentiles (numpy's
+    linear interpolation) and the extremes, over every random axis (all samples of the
+    cell). A study without random axes gives one row per case (n = 1). Failed and
+    pending cases are left out. The contact loss is given in percent and the uplift in
+    mm; the other metrics in their units of :data:`pantors.study.spec.METRICS`.
+
+    Args:
+        data: the path of the store, or its Dataset (:func:`pantors.study.open`).
+        metrics: names of :data:`~pantors.study.spec.METRICS`.
+
+    Raises:
+        ValueError: an unknown metric name.
+    """
+    import itertools
+
+    import numpy as np
+
+    from .spec import METRICS
+
+    unknown = [m for m in metrics if m not in METRICS]
+    if unknown:
+        raise ValueError(f"unknown metric {unknown[0]!r}; metrics: {', '.join(METRICS)}")
+    ds = open_study(data) if isinstance(data, (str, os.PathLike)) else data
+    spec = json.loads(ds.attrs["spec"])
+    grid = [d["axis"] for d in spec["grid"]]
+    scale = {"contact_loss": (100.0, "%"), "uplift": (1e3, "mm")}
+    head = ["metric", *grid, "n", "mean", "std", "P5", "P50", "P95", "min", "max"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    cells = list(itertools.product(*(ds[a].values.tolist() for a in grid))) or [()]
+    for metric in metrics:
+        factor, unit = scale.get(metric, (1.0, METRICS[metric][0]))
+        name = f"{metric} ({unit})" if unit and unit != "1" else metric
+        for cell in cells:
+            where = dict(zip(grid, cell, strict=True))
+            sub = ds[metric].where(ds["status"] == 1)
+            sub = sub.sel(where) if where else sub
+            x = factor * np.asarray(sub.values, dtype=float).ravel()
+            x = x[np.isfinite(x)]
+            coords = [f"{v:g}" if isinstance(v, float) else str(v) for v in cell]
+            if x.size == 0:
+                row = [name, *coords, "0", *["-"] * 7]
+            else:
+                q = np.quantile(x, SPREAD_QUANTILES)
+                spread = float(np.std(x, ddof=1)) if x.size > 1 else 0.0
+                row = [
+                    name,
+                    *coords,
+                    str(x.size),
+                    *(f"{v:.4g}" for v in (x.mean(), spread, *q, x.min(), x.max())),
+                ]
+            lines.append("| " + " | ".join(row) + " |")
+    return "\n".join(lines) + "\n"
