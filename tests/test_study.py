@@ -631,6 +631,33 @@ def test_spread_table_is_the_numpy_statistics_of_each_cell(
     assert "| contact_loss (%) | 300 | vc | 5 |" in out and "| uplift (mm) |" in out
 
 
+@pytest.mark.core
+def test_store_reads_back_by_its_own_field_names(tmp_path: Path) -> None:
+    # A store keeps the names of its fields; one written with another metric list (an
+    # older version's) must read back by those names, not shifted onto this version's.
+    # Simulated by reversing the stored field order and its labels: the Dataset must
+    # be the same, exactly.
+    import shutil
+
+    import zarr
+
+    from pantors.study.store import _LABELS, FIELDS
+
+    spec = {"base": BASE, "grid": [{"key": "speed_kmh", "values": [200.0, 300.0]}]}
+    out = tmp_path / "s.zarr"
+    study.run(spec, out, workers=0, progress=False)
+    before = study.open(out)
+    copy = tmp_path / "reversed.zarr"
+    shutil.copytree(out, copy)
+    group = zarr.open_group(str(copy), mode="r+")
+    values = group["values"]
+    values[...] = values[...][..., ::-1]
+    group["field"].attrs[_LABELS] = json.dumps(list(reversed(FIELDS)))
+    after = study.open(copy)
+    for name in FIELDS:
+        np.testing.assert_array_equal(after[name].values, before[name].values, err_msg=name)
+
+
 def test_examples_are_valid_specifications() -> None:
     root = Path(__file__).resolve().parent.parent / "examples"
     sensitivity = study.load_spec(root / "en50318_sensitivity.toml")

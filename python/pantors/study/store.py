@@ -403,15 +403,20 @@ def open_study(path: str | os.PathLike[str]) -> Any:
         ds = xr.open_zarr(path, consolidated=False).load()
     values = ds["values"]
     units = json.loads(values.attrs.get("units", "{}"))
+    # The fields by the names the store was written with (a store of an older metric set
+    # reads back with its own variables, not shifted onto this version's names).
+    stored = ds["field"].attrs.get(_LABELS) if "field" in ds.coords else None
+    fields = json.loads(stored) if stored else list(FIELDS)
     split = {}
-    for j, name in enumerate(FIELDS):
+    for j, name in enumerate(fields):
         column = values.isel(field=j, drop=True)
         if name == "status":
             split[name] = column.astype(np.int8).assign_attrs(
                 long_name="0: not run, 1: done, 2: failed"
             )
         else:
-            split[name] = column.assign_attrs(units=units.get(name, ""), long_name=METRICS[name][1])
+            meaning = METRICS[name][1] if name in METRICS else ""
+            split[name] = column.assign_attrs(units=units.get(name, ""), long_name=meaning)
     ds = xr.Dataset(split, coords={k: v for k, v in ds.coords.items() if k != "field"})
     for name in list(ds.coords):
         labels = ds[name].attrs.get(_LABELS)
