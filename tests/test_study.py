@@ -632,6 +632,66 @@ def test_spread_table_is_the_numpy_statistics_of_each_cell(
 
 
 @pytest.mark.core
+def test_change_table_against_a_baseline_label(
+    tmp_path: Path, package_env: dict[str, str]
+) -> None:
+    # One-at-a-time table: each label's value and its change from the baseline's, computed
+    # here from the Dataset (percent for std, percentage points for the contact loss),
+    # compared after the table's formatting.
+    spec = {
+        "base": BASE,
+        "grid": [
+            {"key": "speed_kmh", "values": [200.0, 300.0]},
+            {
+                "axis": "input",
+                "cases": [
+                    {"label": "preset"},
+                    {"label": "T x1.1", "scale": {"wire.tension": 1.1}},
+                ],
+            },
+        ],
+    }
+    out = tmp_path / "oat.zarr"
+    study.run(spec, out, workers=0, progress=False)
+    ds = study.open(out)
+    table = study.reports.change_table(out, "input", "preset", ("std", "contact_loss"))
+    blocks = table.split("speed_kmh = ")[1:]
+    assert [b.split("\n")[0] for b in blocks] == ["200", "300"]
+    for speed, block in zip((200.0, 300.0), blocks, strict=True):
+        rows = {r.split(" | ")[0].lstrip("| "): r.split(" | ") for r in block.splitlines()[4:]}
+        cell = ds.sel(speed_kmh=speed)
+        s0, s1 = (float(cell["std"].sel(input=k)) for k in ("preset", "T x1.1"))
+        l0, l1 = (100.0 * float(cell["contact_loss"].sel(input=k)) for k in ("preset", "T x1.1"))
+        assert rows["preset"][1:] == [f"{s0:.4g}", "", f"{l0:.4g}", " |"]
+        assert rows["T x1.1"][1:] == [
+            f"{s1:.4g}",
+            f"{100 * (s1 / s0 - 1):+.1f}",
+            f"{l1:.4g}",
+            f"{l1 - l0:+.2f} |",
+        ]
+    with pytest.raises(ConfigError, match="not a value of the axis"):
+        study.reports.change_table(out, "input", "nope")
+    with pytest.raises(ConfigError, match="not a grid axis"):
+        study.reports.change_table(out, "sample", "preset")
+    run = subprocess.run(
+        [sys.executable, "-m", "pantors", "study", "status", str(out), "--against", "input"],
+        capture_output=True,
+        text=True,
+        env=package_env,
+    )
+    assert run.returncode == 2 and "AXIS=VALUE" in run.stderr
+    shown = subprocess.run(
+        [sys.executable, "-m", "pantors", "study", "status", str(out), "--against",
+         "input=preset", "--metrics", "std"],
+        capture_output=True,
+        text=True,
+        env=package_env,
+        check=True,
+    ).stdout
+    assert "| input | std (N) | change (%) |" in shown and "| T x1.1 |" in shown
+
+
+@pytest.mark.core
 def test_store_reads_back_by_its_own_field_names(tmp_path: Path) -> None:
     # A store keeps the names of its fields; one written with another metric list (an
     # older version's) must read back by those names, not shifted onto this version's.

@@ -819,6 +819,13 @@ def _study_args(sub: Any) -> None:
         default=None,
         help="metrics of --summary (default: std max min contact_loss uplift)",
     )
+    status.add_argument(
+        "--against",
+        metavar="AXIS=VALUE",
+        default=None,
+        help="also print each value of the grid axis AXIS against its value VALUE (the "
+        "one-at-a-time sensitivity table, e.g. --against input=preset)",
+    )
     plot = actions.add_parser(
         "plot",
         help="draw the standard figures of a study",
@@ -909,6 +916,23 @@ def _cmd_study(args: argparse.Namespace) -> int:
             from .study.reports import SPREAD_METRICS, spread_table
 
             print(spread_table(args.store, args.metrics or SPREAD_METRICS), end="")
+        if args.against:
+            from .study.reports import SPREAD_METRICS, change_table
+
+            axis, sep, label = args.against.partition("=")
+            if not sep or not axis:
+                raise ConfigError(
+                    f"--against {args.against!r} is invalid: expected AXIS=VALUE, a grid "
+                    "axis of the study and one of its values",
+                    "--against",
+                    repr(args.against),
+                    "AXIS=VALUE, a grid axis and one of its values",
+                )
+            try:
+                base: Any = float(label)
+            except ValueError:
+                base = label
+            print(change_table(args.store, axis, base, args.metrics or SPREAD_METRICS), end="")
         if args.en50318:
             from .study.reports import en50318_report
 

@@ -19,9 +19,11 @@ import time
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from ..errors import ConfigError
 from .store import open_study
 
 __all__ = [
+    "change_table",
     "en50318_measured",
     "en50318_report",
     "en50318_spec",
@@ -139,6 +141,16 @@ def validate_en50318_study(
     return report
 
 
+def _check_metrics(metrics: Sequence[str]) -> None:
+    from .spec import METRICS
+
+    for m in metrics:
+        if m not in METRICS:
+            raise ConfigError(
+                f"unknown metric {m!r}", "metrics", repr(m), f"one of {', '.join(METRICS)}"
+            )
+
+
 #: Metrics of :func:`spread_table` by default.
 SPREAD_METRICS: tuple[str, ...] = ("std", "max", "min", "contact_loss", "uplift")
 #: Quantiles of :func:`spread_table` (the 5th, 50th and 95th percentiles).
@@ -162,7 +174,7 @@ def spread_table(
         metrics: names of :data:`~pantors.study.spec.METRICS`.
 
     Raises:
-        ValueError: an unknown metric name.
+        ConfigError: (a ValueError) an unknown metric name.
     """
     import itertools
 
@@ -170,9 +182,7 @@ def spread_table(
 
     from .spec import METRICS
 
-    unknown = [m for m in metrics if m not in METRICS]
-    if unknown:
-        raise ValueError(f"unknown metric {unknown[0]!r}; metrics: {', '.join(METRICS)}")
+    _check_metrics(metrics)
     ds = open_study(data) if isinstance(data, (str, os.PathLike)) else data
     spec = json.loads(ds.attrs["spec"])
     grid = [d["axis"] for d in spec["grid"]]
@@ -203,3 +213,88 @@ def spread_table(
                 ]
             lines.append("| " + " | ".join(row) + " |")
     return "\n".join(lines) + "\n"
+
+
+def change_table(
+    data: str | os.PathLike[str] | Any,
+    axis: str,
+    baseline: Any,
+    metrics: Sequence[str] = SPREAD_METRICS,
+) -> str:
+    """Each value of a grid axis against one of them: the one-at-a-time sensitivity table.
+
+    One Markdown table per combination of the other grid axes: a row per value of
+    ``axis``, with each metric and, except in the baseline's row, its change from the
+    baseline's value in percent (``100·(x/x_baseline − 1)``; an absolute difference in
+    percentage points for the contact loss, whose baseline may be zero). Studies with
+    random axes give the mean over the samples. The contact loss is given in percent and
+    the uplift in mm.
+
+    Args:
+        data: the path of the store, or its Dataset (:func:`pantors.study.open`).
+        axis: a grid axis of the study (e.g. the ``axis`` of a ``cases`` dimension).
+        baseline: the coordinate value (a label of a cases axis) to compare against.
+        metrics: names of :data:`~pantors.study.spec.METRICS`.
+
+    Raises:
+        ConfigError: (a ValueError) an unknown metric, an axis that is not a grid axis
+            of the study, or a baseline that is not one of its values.
+    """
+    import itertools
+
+    import numpy as np
+
+    from .spec import METRICS
+
+    _check_metrics(metrics)
+    ds = open_study(data) if isinstance(data, (str, os.PathLike)) else data
+    spec = json.loads(ds.attrs["spec"])
+    grid = [d["axis"] for d in spec["grid"]]
+    random = list(dict.fromkeys(d["axis"] for d in spec["random"]))
+    if axis not in grid:
+        raise ConfigError(
+            f"{axis!r} is not a grid axis of the study", "axis", repr(axis), f"one of {grid}"
+        )
+    labels = ds[axis].values.tolist()
+    if baseline not in labels:
+        raise ConfigError(
+            f"{baseline!r} is not a value of the axis {axis!r}",
+            "baseline",
+            repr(baseline),
+            f"one of {labels}",
+        )
+    scale = {"contact_loss": (100.0, "%"), "uplift": (1e3, "mm")}
+    others = [a for a in grid if a != axis]
+    blocks = []
+    for combo in itertools.product(*(ds[a].values.tolist() for a in others)) or [()]:
+        where = dict(zip(others, combo, strict=True))
+        head = [axis]
+        for m in metrics:
+            unit = scale.get(m, (1.0, METRICS[m][0]))[1]
+            head.append(f"{m} ({unit})" if unit and unit != "1" else m)
+            head.append("change (pp)" if m == "contact_loss" else "change (%)")
+
+        def value(metric: str, label: Any, where: dict[str, Any] = where) -> float:
+            x = ds[metric].where(ds["status"] == 1).sel({**where, axis: label})
+            if random:
+                x = x.mean(dim=random, skipna=True)
+            return scale.get(metric, (1.0, ""))[0] * float(x)
+
+        lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+        for label in labels:
+            row = [f"{label:g}" if isinstance(label, float) else str(label)]
+            for m in metrics:
+                x, x0 = value(m, label), value(m, baseline)
+                row.append(f"{x:.4g}" if np.isfinite(x) else "-")
+                if label == baseline or not (np.isfinite(x) and np.isfinite(x0)):
+                    row.append("")
+                elif m == "contact_loss":
+                    row.append(f"{x - x0:+.2f}")
+                else:
+                    row.append(f"{100.0 * (x / x0 - 1.0):+.1f}" if x0 else "")
+            lines.append("| " + " | ".join(row) + " |")
+        title = ", ".join(
+            f"{k} = {v:g}" if isinstance(v, float) else f"{k} = {v}" for k, v in where.items()
+        )
+        blocks.append((f"{title}\n\n" if title else "") + "\n".join(lines) + "\n")
+    return "\n".join(blocks)
