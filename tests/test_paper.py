@@ -183,7 +183,7 @@ def test_the_engine_runs_the_configurations_of_build_config(
         return make_result(n=201, speed_kmh=speed, control=kw["scenario"]["control"]["kind"])
 
     monkeypatch.setattr(pantors.simulation, "run_case", fake_run_case)
-    overrides = {"control.lever_length": 1.2, "body_vibration.kind": "none", "x_end": 20.0}
+    overrides = {"control.saturation": 80.0, "body_vibration.kind": "none", "x_end": 20.0}
     paper.run_study(
         tmp_path, speeds=[300], controls=["vc"], workers=0, progress=False, overrides=overrides
     )
@@ -192,7 +192,7 @@ def test_the_engine_runs_the_configurations_of_build_config(
         for n in ("default", "stress")
     ]
     assert sorted(seen, key=str) == sorted(expected, key=str)
-    assert all(c["control"]["lever_length"] == 1.2 for c in seen)
+    assert all(c["control"]["saturation"] == 80.0 for c in seen)
 
 
 def test_study_records_a_failed_case(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:

@@ -891,6 +891,15 @@ def test_validate_en50318_through_the_engine_gives_the_same_table(
     printed = capsys.readouterr().out
     assert direct.to_markdown() in printed
     assert (tmp_path / "table" / "table.md").read_text() == direct.to_markdown()
+    # --out alone keeps the cases in OUT/cases.zarr; the same command again (the tables
+    # replaced with --overwrite) finds both cases done and runs none.
+    argv = [*argv[:8], "--workers", "0", "--no-progress", "--out", str(tmp_path / "o")]
+    assert main(argv) == 1
+    assert "2 case(s) run, 0 finished before" in capsys.readouterr().out
+    assert study.is_store(tmp_path / "o" / "cases.zarr")
+    assert main([*argv, "--overwrite"]) == 1
+    printed = capsys.readouterr().out
+    assert "0 case(s) run, 2 finished before" in printed and direct.to_markdown() in printed
 
 
 def test_ctrl_c_during_a_store_write_is_delivered_after_it() -> None:

@@ -629,24 +629,39 @@ def test_cli_prints_the_table_and_exits_by_the_verdict(
     monkeypatch: pytest.MonkeyPatch,
     capsys: pytest.CaptureFixture[str],
 ) -> None:
+    # With --out the cases run through the study engine into OUT/cases.zarr; the engine is
+    # replaced here by a fake that returns the report (the real one: test_study.py).
+    import types
+
+    from pantors.study import reports
+
     calls: list[dict[str, Any]] = []
 
-    def fake(speeds: Any, **kw: Any) -> ValidationReport:
-        calls.append({"speeds": list(speeds), **kw})
+    def fake(store: Path, speeds: Any, **kw: Any) -> ValidationReport:
+        calls.append({"store": store, "speeds": list(speeds), **kw})
         values = {s: mid_values(s) for s in speeds}
         if not passed:
             values[300.0]["min"] = 0.0
         rep = report(values)
-        rep.write(kw["out"])
+        rep.study_run = types.SimpleNamespace(computed=2, skipped=0)
         return rep
 
-    monkeypatch.setattr(validation, "validate_en50318", fake)
+    monkeypatch.setattr(reports, "validate_en50318_study", fake)
     code = main(["validate", "en50318", "--out", str(tmp_path), "--set", "solver.dt=1e-4"])
     assert code == (0 if passed else 1)
     out = capsys.readouterr().out
     assert "| mean contact force | N |" in out and "table.csv" in out
     assert calls[0]["speeds"] == [250.0, 300.0] and calls[0]["overrides"] == {"solver.dt": 1e-4}
+    assert calls[0]["store"] == tmp_path / "cases.zarr" and calls[0]["client"] is None
+    assert "2 case(s) run, 0 finished before" in out
+    assert (tmp_path / "table.md").is_file() and (tmp_path / "table.csv").is_file()
     assert ("FAIL" in out) is not passed
+    # An existing table is refused before any case runs, unless --overwrite.
+    assert main(["validate", "en50318", "--out", str(tmp_path)]) == 2
+    assert "table.md" in capsys.readouterr().err and len(calls) == 1
+    # A cluster needs a store.
+    assert main(["validate", "en50318", "--scheduler", "tcp://127.0.0.1:1"]) == 2
+    assert "--scheduler needs --out or --store" in capsys.readouterr().err
 
 
 # -- against the compiled core ----------------------------------------------------------------

@@ -347,16 +347,33 @@ def build_parser() -> argparse.ArgumentParser:
     validate.add_argument(
         "--speeds", type=float, nargs="+", default=None, help="km/h (default: 250 300)"
     )
-    validate.add_argument("--out", type=Path, default=None, help="write table.md and table.csv")
-    validate.add_argument("--workers", type=int, default=None, help="threads (default: 1/speed)")
+    validate.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="write table.md and table.csv, and keep the cases in OUT/cases.zarr (the study "
+        "engine: run again after Ctrl-C, it does only the rest)",
+    )
+    validate.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="with --out or --store: local processes (default: one per core; 0: in this "
+        "process); without: threads (default: one per speed)",
+    )
+    validate.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="with --out or --store: run on this dask.distributed scheduler (tcp://host:8786)",
+    )
     _overwrite_arg(validate)
     validate.add_argument("--no-progress", action="store_true", help="no progress bar")
     validate.add_argument(
         "--store",
         type=Path,
         default=None,
-        help="run through the study engine into this zarr store: processes, a progress bar, "
-        "resumable (see `pantors study`)",
+        help="keep the cases in this zarr store instead of OUT/cases.zarr (see `pantors study`)",
     )
     validate.add_argument(
         "--scenario",
@@ -713,32 +730,60 @@ _COMMANDS = {
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
-    from .validation import EN50318_SPEEDS, validate_en50318
+    from .validation import EN50318_SPEEDS, REPORT_FILES, validate_en50318
 
-    if args.store is not None:
+    overrides = _overrides(args.overrides)
+    store = args.store
+    if store is None and args.out is not None:
+        from .paper import STORE_NAME
+
+        store = args.out / STORE_NAME
+    if store is not None:
+        # Through the study engine: the cases go to the store as they finish, and the same
+        # command after an interrupt runs only the rest. The tables are checked before any
+        # case runs (an existing table.md needs --overwrite, as everywhere).
         from .study.reports import validate_en50318_study
 
-        report = validate_en50318_study(
-            args.store,
-            args.speeds or EN50318_SPEEDS,
-            scenario=args.scenario,
-            overrides=_overrides(args.overrides),
-            workers=args.workers,
-        )
+        if args.out is not None:
+            _io.plan_in_folder(args.out, REPORT_FILES, overwrite=args.overwrite)
+        try:
+            with _dask_client(args.scheduler) as client:
+                report = validate_en50318_study(
+                    store,
+                    args.speeds or EN50318_SPEEDS,
+                    scenario=args.scenario,
+                    overrides=overrides,
+                    workers=args.workers,
+                    client=client,
+                    progress=not args.no_progress,
+                )
+        except KeyboardInterrupt:
+            return _interrupted(store)
         if args.out is not None:
             report.files = report.write(args.out, overwrite=args.overwrite)
+        run = report.study_run
+        done = f"{run.computed} case(s) run, {run.skipped} finished before ({store})"
     else:
+        if args.scheduler:
+            raise ConfigError(
+                "--scheduler needs --out or --store: the cases of a cluster go to a study "
+                "store",
+                "--scheduler",
+                repr(args.scheduler),
+                "with --out DIR or --store PATH",
+            )
         report = validate_en50318(
             args.speeds or EN50318_SPEEDS,
             scenario=args.scenario,
-            out=args.out,
-            overrides=_overrides(args.overrides),
+            out=None,
+            overrides=overrides,
             workers=args.workers,
             overwrite=args.overwrite,
             progress=not args.no_progress,
         )
+        done = f"ran {len(report.results)} case(s)"
     print(report.to_markdown(), end="")
-    print(f"ran {len(report.results)} case(s) in {report.wall_time:.1f} s")
+    print(f"{done} in {report.wall_time:.1f} s")
     for path in report.files:
         print(f"  wrote {path}")
     return 0 if report.passed else EXIT_FAILED

@@ -322,6 +322,9 @@ class ValidationReport:
         errors: the error text of each speed whose run failed.
         wall_time: wall-clock time of all runs, s.
         files: the files written (table.md, table.csv), if any.
+        study_run: through the study engine (``pantors validate en50318 --out``,
+            :func:`pantors.study.reports.validate_en50318_study`): the engine's
+            :class:`~pantors.study.StudyRun` (cases run and skipped); None otherwise.
     """
 
     rows: list[ValidationRow]
@@ -332,6 +335,7 @@ class ValidationReport:
     errors: dict[float, str] = field(default_factory=dict)
     wall_time: float = 0.0
     files: list[Path] = field(default_factory=list)
+    study_run: Any = None
 
     @property
     def table(self) -> list[dict[str, Any]]:

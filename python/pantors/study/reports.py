@@ -130,14 +130,19 @@ def validate_en50318_study(
 ) -> Any:
     """``pantors validate en50318`` through the study engine: run (or resume) the cases
     into the zarr store ``store`` and return the same
-    :class:`~pantors.validation.ValidationReport` (without the CaseResults)."""
+    :class:`~pantors.validation.ValidationReport` (without the CaseResults; its
+    ``study_run`` is the engine's :class:`~pantors.study.StudyRun`: the cases run and
+    skipped)."""
     from .engine import run
 
     start = time.perf_counter()
     spec = en50318_spec(speeds, scenario, overrides)
-    run(spec, store, workers=workers, client=client, progress=progress)
+    study_run = run(
+        spec, store, workers=workers, client=client, progress=progress, label="EN 50318"
+    )
     report = en50318_report(store)
     report.wall_time = time.perf_counter() - start
+    report.study_run = study_run
     return report
 
 
