@@ -411,7 +411,10 @@ def _argv(draw: st.DrawFn) -> list[str]:
     if command == "tf":
         argv += draw(_sets())
     if command == "paper":
+        # --workers 0: the cases in this process (a process pool per example would spend
+        # the test's time on starting processes; the pool has tests of its own).
         argv += ["--out", draw(st.sampled_from(["study", "r.npz"])), "--no-progress"]
+        argv += ["--workers", "0"]
         argv += ["--speeds", draw(st.sampled_from(["300", "-1", "abc"]))]
         argv += ["--controls", draw(_CONTROLS)]
         argv += [*draw(_sets()), "--set", "x_end=1.0"]
