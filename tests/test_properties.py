@@ -391,7 +391,9 @@ def _sets() -> st.SearchStrategy[list[str]]:
 @st.composite
 def _argv(draw: st.DrawFn) -> list[str]:
     """An argument vector: a command with options drawn from valid and invalid values."""
-    command = draw(st.sampled_from(["config", "run", "tf", "identify", "validate", "paper"]))
+    command = draw(
+        st.sampled_from(["config", "run", "tf", "identify", "validate", "paper", "study"])
+    )
     argv = [command]
     if command in ("config", "run"):
         speed = draw(_option("--speed", _SPEEDS)) if command == "config" else ["--speed"]
@@ -421,6 +423,15 @@ def _argv(draw: st.DrawFn) -> list[str]:
     if command == "validate":
         # Only the refusals: a full EN 50318 run takes a minute.
         argv += [draw(st.sampled_from(["en50318", "bogus"])), "--speeds", "100"]
+        argv += draw(st.sampled_from([[], ["--scheduler", "tcp://127.0.0.1:1"]]))
+    if command == "study":
+        # The tables of a finished store (STORE: the test's small study) and the refusals
+        # of a missing path or a file that is no store.
+        argv += ["status", draw(st.sampled_from(["STORE", "missing.zarr", "data.csv"]))]
+        argv += draw(st.sampled_from([[], ["--summary"]]))
+        against = st.sampled_from(["speed_kmh=300", "speed_kmh=1e9", "sample=0", "input", "=1"])
+        argv += draw(_option("--against", against))
+        argv += draw(_option("--metrics", st.sampled_from(["std", "nope"])))
     if command == "identify":
         argv += [draw(st.sampled_from(["missing.csv", "data.csv"]))]
         argv += draw(st.sampled_from([[], ["--model", "9mass"], ["--kind", "bogus"]]))
@@ -429,10 +440,28 @@ def _argv(draw: st.DrawFn) -> list[str]:
     return argv
 
 
+@pytest.fixture(scope="module")
+def small_store(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A finished study store of two short cases (speeds 200 and 300 km/h)."""
+    import pantors.study
+
+    out = tmp_path_factory.mktemp("store") / "s.zarr"
+    spec = {
+        "base": {
+            "scenario": "paper2013",
+            "overrides": {"duration": 0.2, "wire.element_length": 1.0},
+        },
+        "grid": [{"key": "speed_kmh", "values": [200.0, 300.0]}],
+    }
+    pantors.study.run(spec, out, workers=0, progress=False)
+    return out
+
+
 @pytest.mark.core
 @settings(max_examples=hypothesis_examples(150))
 @given(_argv())
-def test_command_line_argument_vectors(argv: list[str]) -> None:
+def test_command_line_argument_vectors(small_store: Path, argv: list[str]) -> None:
+    argv = [str(small_store) if a == "STORE" else a for a in argv]
     command = argv[0]
     note(repr(argv))
     here = os.getcwd()
