@@ -146,6 +146,18 @@ def validate_en50318_study(
     return report
 
 
+#: Metrics the tables show in other units than the store's: name -> (factor, unit).
+_SHOWN_AS: dict[str, tuple[float, str]] = {"contact_loss": (100.0, "%"), "uplift": (1e3, "mm")}
+
+
+def _shown_as(metric: str) -> tuple[float, str]:
+    """The factor from the store's SI value to the table's, and the column heading."""
+    from .spec import METRICS
+
+    factor, unit = _SHOWN_AS.get(metric, (1.0, METRICS[metric][0]))
+    return factor, f"{metric} ({unit})" if unit and unit != "1" else metric
+
+
 def _check_metrics(metrics: Sequence[str]) -> None:
     from .spec import METRICS
 
@@ -185,19 +197,16 @@ def spread_table(
 
     import numpy as np
 
-    from .spec import METRICS
 
     _check_metrics(metrics)
     ds = open_study(data) if isinstance(data, (str, os.PathLike)) else data
     spec = json.loads(ds.attrs["spec"])
     grid = [d["axis"] for d in spec["grid"]]
-    scale = {"contact_loss": (100.0, "%"), "uplift": (1e3, "mm")}
     head = ["metric", *grid, "n", "mean", "std", "P5", "P50", "P95", "min", "max"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     cells = list(itertools.product(*(ds[a].values.tolist() for a in grid))) or [()]
     for metric in metrics:
-        factor, unit = scale.get(metric, (1.0, METRICS[metric][0]))
-        name = f"{metric} ({unit})" if unit and unit != "1" else metric
+        factor, name = _shown_as(metric)
         for cell in cells:
             where = dict(zip(grid, cell, strict=True))
             sub = ds[metric].where(ds["status"] == 1)
@@ -249,7 +258,6 @@ def change_table(
 
     import numpy as np
 
-    from .spec import METRICS
 
     _check_metrics(metrics)
     ds = open_study(data) if isinstance(data, (str, os.PathLike)) else data
@@ -268,22 +276,20 @@ def change_table(
             repr(baseline),
             f"one of {labels}",
         )
-    scale = {"contact_loss": (100.0, "%"), "uplift": (1e3, "mm")}
     others = [a for a in grid if a != axis]
     blocks = []
     for combo in itertools.product(*(ds[a].values.tolist() for a in others)) or [()]:
         where = dict(zip(others, combo, strict=True))
         head = [axis]
         for m in metrics:
-            unit = scale.get(m, (1.0, METRICS[m][0]))[1]
-            head.append(f"{m} ({unit})" if unit and unit != "1" else m)
+            head.append(_shown_as(m)[1])
             head.append("change (pp)" if m == "contact_loss" else "change (%)")
 
         def value(metric: str, label: Any, where: dict[str, Any] = where) -> float:
             x = ds[metric].where(ds["status"] == 1).sel({**where, axis: label})
             if random:
                 x = x.mean(dim=random, skipna=True)
-            return scale.get(metric, (1.0, ""))[0] * float(x)
+            return _shown_as(metric)[0] * float(x)
 
         lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         for label in labels:
