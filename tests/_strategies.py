@@ -8,6 +8,7 @@ integer, NaN, out of range).
 
 from __future__ import annotations
 
+import functools
 from typing import Any
 
 import numpy as np
@@ -90,15 +91,19 @@ def table(fields: dict[str, Field]) -> st.SearchStrategy[dict[str, Any]]:
     return st.fixed_dictionaries({}, optional={k: value(f) for k, f in fields.items()})
 
 
+@functools.cache
 def section(name: str) -> st.SearchStrategy[dict[str, Any]]:
+    """A section's table: plain, or of a kind drawn from its kinds (built once per name)."""
     if name in schema.PLAIN_SECTIONS:
         return table(schema.PLAIN_SECTIONS[name])
     tagged = schema.TAGGED_SECTIONS[name]
-
-    def of_kind(kind: str) -> st.SearchStrategy[dict[str, Any]]:
-        return table(tagged.kinds[kind]).map(lambda t: {"kind": kind, **t})
-
-    return st.sampled_from(sorted(tagged.kinds)).flatmap(of_kind)
+    # One strategy per kind, built once: flatmap would otherwise rebuild the strategies of
+    # every field of the kind at each draw (most of this module's cost).
+    kinds = {
+        kind: table(fields).map(lambda t, kind=kind: {"kind": kind, **t})
+        for kind, fields in tagged.kinds.items()
+    }
+    return st.sampled_from(sorted(kinds)).flatmap(kinds.__getitem__)
 
 
 def configuration() -> st.SearchStrategy[dict[str, Any]]:

@@ -71,7 +71,12 @@ def test_schema_accepts_what_the_core_accepts(scenario: dict[str, Any]) -> None:
     try:
         core.validate_config_json(to_json(resolved))
     except PantorsError as exc:
-        pytest.fail(f"Python accepted, the core refused: {exc} ({type(exc).__name__})")
+        # The memory estimate (crates/panto/src/resources.rs) exists in the core only, on
+        # purpose: it depends on the whole line and run (a catenary at 1 km/h records for
+        # hours), and Python meets it when the case is validated or run.
+        if not (isinstance(exc, ConfigError) and "solver.max_memory" in str(exc)):
+            pytest.fail(f"Python accepted, the core refused: {exc} ({type(exc).__name__})")
+        return
     # The resolved configuration survives a TOML round trip (what `config --toml` prints).
     assert pantors.resolve_config(_toml_scenario(resolved)) == resolved
 
@@ -203,10 +208,13 @@ CHILD_LIMIT = 4_000_000 * 1024
 
 
 def _unknowns(overrides: dict[str, Any]) -> float:
-    """The number of wire unknowns, roughly (4 per ANCF node, two wires for a catenary)."""
+    """The number of unknowns, roughly: 4 per ANCF node (two wires for a catenary) and 4 per
+    holder (a trolley line of 342 spans with 164 holders each has 225 727, by the core's
+    ``stats["n_dofs"]``)."""
     length = overrides["wire.span_length"] * overrides["wire.n_spans"]
     nodes = length / overrides["wire.element_length"]
-    return 4 * nodes * (2 if overrides["wire.kind"] == "catenary" else 1)
+    holders = overrides.get("wire.holders_per_span", 0) * overrides["wire.n_spans"]
+    return 4 * nodes * (2 if overrides["wire.kind"] == "catenary" else 1) + 4 * holders
 
 
 @st.composite
@@ -235,10 +243,11 @@ def _sized_run(draw: st.DrawFn) -> dict[str, Any]:
 def test_large_lines_in_a_child_process_never_crash(
     overrides: dict[str, Any], speed: float, package_env_for_hypothesis: dict[str, str]
 ) -> None:
-    # Until the core estimates its memory (issue 15 part 1, solver.max_memory), lines of
-    # more than 4e5 unknowns would abort under the limit: they are left out here and
-    # refused by that estimate; what remains is bounded in time as well.
-    assume(_unknowns(overrides) <= 4e5)
+    # Lines beyond solver.max_memory are refused by the core's estimate before any
+    # allocation (tests/test_resource_limits.py); the ones drawn here stay under 1e5
+    # unknowns so that each child runs in about a second (a 2.3e5-unknown line needs 13 s
+    # for its static solution alone).
+    assume(_unknowns(overrides) <= 1e5)
     proc = subprocess.run(
         [sys.executable, "-c", _CHILD, str(CHILD_LIMIT)],
         input=json.dumps([speed, overrides]),

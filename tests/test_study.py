@@ -38,10 +38,10 @@ from pantors.study.spec import RandomDimension, canonical_json
 
 xr = pytest.importorskip("xarray")
 
-# A short case of the paper's line: 0.3 s at coarse elements (~0.05-0.3 s of CPU each).
+# A short case of the paper's line: 0.2 s at coarse elements (~0.05-0.2 s of CPU each).
 BASE = {
     "scenario": "paper2013",
-    "overrides": {"duration": 0.3, "wire.element_length": 1.0},
+    "overrides": {"duration": 0.2, "wire.element_length": 1.0},
 }
 # 2 speeds x 2 controls x 5 random tensions = 20 cases
 SWEEP: dict[str, Any] = {
@@ -91,7 +91,7 @@ def test_spec_cases_and_axes() -> None:
     assert case.coords == {"speed_kmh": 300.0, "control.kind": "vc", "sample": 4}
     assert case.config["control"] == {"kind": "vc"}
     assert case.config["wire"]["tension"] == spec.samples()["wire.tension"][4]
-    assert case.config["duration"] == 0.3
+    assert case.config["duration"] == 0.2
     assert len({c.hash for c in cases}) == N_CASES
 
 

@@ -26,7 +26,7 @@
 //! the run time) and 0.3–0.5 ms per numeric factorization. The band path factorizes the
 //! band without pivoting in LAPACK-style storage and eliminates the border with a Schur
 //! complement; see [`crate::banded`] for the algorithm, the thresholds and why they are
-//! safe. Measured with `cargo bench -p ancf --bench ancf_core -- lu_band_vs_faer` on the
+//! safe. Measured with `cargo bench -p pantors-bench --bench ancf_core -- lu_band_vs_faer` on the
 //! paper-case coupled pattern (n = 1607, band 7/7, 3 border DOFs; 2-core VM whose speed
 //! varies by up to 2x): band factorization 0.16–0.18 ms, solve 14–15 µs (by rows, the
 //! newest unknown in a register, border products over the nonzero ranges of `C` and

@@ -5,7 +5,7 @@
 //! the linearized mode (`solver.linearized`) at 0.2 ms and 0.1 ms. Each iteration is one `panto::simulation::run_case`: model
 //! build, static solves and 6 000 (12 000) time steps.
 //!
-//! `cargo bench -p panto --bench paper_case`
+//! `cargo bench -p pantors-bench --bench paper_case`
 //!
 //! After the benchmarks the real-time factor (simulated seconds per wall second) of the
 //! timed runs and the solver counters of one run are printed on stderr.

@@ -3,13 +3,13 @@
 //! wire's residual and Jacobian, the numeric LU refactorization and solve on the
 //! iteration matrix, one static solve, and generalized-α steps.
 //!
-//! `cargo bench -p ancf --bench ancf_core`
+//! `cargo bench -p pantors-bench --bench ancf_core`
 //!
 //! The group `lu_band_vs_faer` compares the two paths of `SparseLu` (the bordered banded
 //! LU and faer's pivoting simplicial LU, forced with `SparseLu::new_faer`) on the paper-case
 //! coupled pattern: the wire plus 3 pantograph DOFs coupled to every wire coordinate
 //! (n = 1607), as built by `panto::coupled`:
-//! `cargo bench -p ancf --bench ancf_core -- lu_band_vs_faer`.
+//! `cargo bench -p pantors-bench --bench ancf_core -- lu_band_vs_faer`.
 //!
 //! After the benchmarks a short report (on stderr) shows that the symbolic LU analysis is
 //! done once and reused by every numeric factorization, and compares the time of
