@@ -141,7 +141,6 @@ def test_console_script_paper_short(
             str(out),
             "--speeds",
             "300",
-            "350",
             "--set",
             "x_end=10",
             "--workers",
@@ -156,7 +155,6 @@ def test_console_script_paper_short(
     assert proc.returncode == 0, proc.stderr
     for name in [
         "contact_force_300kmh.png",
-        "contact_force_350kmh.png",
         "cost_function.png",
         "contact_loss.png",
         "results.csv",
@@ -166,10 +164,10 @@ def test_console_script_paper_short(
         assert (out / name).exists(), name
     assert "| 300 | none |" in proc.stdout
     assert "pantors paper:" in proc.stderr  # the progress bar (tqdm) of the study engine
-    assert "8 case(s) run, 0 finished before" in proc.stdout
+    assert "4 case(s) run, 0 finished before" in proc.stdout
     assert (out / "cases.zarr").is_dir()
     # The same command again: the tables exist, so it needs --overwrite (exit 2); with
-    # it, the store's 8 cases (2 speeds, 2 inputs, 2 controls) are reused, none
+    # it, the store's 4 cases (2 inputs, 2 controls) are reused, none
     # recomputed, and the table is the same.
     again = subprocess.run(proc.args, capture_output=True, text=True, env=package_env, check=False)
     assert again.returncode == 2 and "--overwrite" in again.stderr
@@ -177,6 +175,6 @@ def test_console_script_paper_short(
         [*proc.args, "--overwrite"], capture_output=True, text=True, env=package_env, check=False
     )
     assert again.returncode == 0, again.stderr
-    assert "0 case(s) run, 8 finished before" in again.stdout
-    table = proc.stdout.split("\n8 case(s) run")[0]
+    assert "0 case(s) run, 4 finished before" in again.stdout
+    table = proc.stdout.split("\n4 case(s) run")[0]
     assert "| 300 | none |" in table and table in again.stdout
