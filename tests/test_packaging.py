@@ -44,10 +44,13 @@ def test_long_description_has_no_relative_links(project: dict) -> None:
 def test_readme_test_command_is_the_ci_script() -> None:
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
     lines = readme.splitlines()
-    command = next(line for line in lines if line.startswith("python3 -m venv .venv-test"))
+    command = next(line for line in lines if "python3 -m venv .venv-test" in line)
     ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8").strip().splitlines()[-1]
     assert command == ci
     assert "mkdocs build --strict" in command and "--quiet" not in command
+    # clippy runs in the background during pip's install; its status is waited for
+    # before the Rust tests, so a lint failure still fails the command.
+    assert command.index("& }") < command.index("wait $!") < command.index("cargo test")
 
 
 def test_paper_results_are_ignored_by_git() -> None:
