@@ -48,9 +48,7 @@ def test_readme_test_command_is_the_ci_script() -> None:
     ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8").strip().splitlines()[-1]
     assert command == ci
     assert "mkdocs build --strict" in command and "--quiet" not in command
-    # clippy runs in the background during pip's install; its status is waited for
-    # before the Rust tests, so a lint failure still fails the command.
-    assert command.index("& }") < command.index("wait $!") < command.index("cargo test")
+    assert "&" not in command.replace("&&", "")  # every step in sequence, each one gating
 
 
 def test_paper_results_are_ignored_by_git() -> None:
