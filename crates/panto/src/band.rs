@@ -29,6 +29,9 @@ pub(crate) struct BandLdl {
     dinv: Vec<f64>,
     /// Work vector in the band ordering, padded by `bw` on both sides.
     work: Vec<f64>,
+    /// Use the portable kernels even where the CPU has AVX2 and FMA (set by the tests, so
+    /// that the path of other CPUs and of padded bandwidths 40-64 runs in CI too).
+    portable: bool,
 }
 
 /// Reverse Cuthill–McKee ordering of the graph of a structurally symmetric CSR pattern;
@@ -172,6 +175,7 @@ impl BandLdl {
             lr,
             dinv,
             work: vec![0.0; n + 2 * bp],
+            portable: false,
         })
     }
 
@@ -190,12 +194,19 @@ impl BandLdl {
         self.bw
     }
 
+    /// From now on, solve with the portable kernels only (the path of CPUs without AVX2 and
+    /// FMA).
+    #[cfg(test)]
+    fn force_portable(&mut self) {
+        self.portable = true;
+    }
+
     /// Solves in place on `z = [pad; b; pad]` with `pad = `[`BandLdl::padding`] entries on
     /// each side (their values are overwritten), without copies, if the ordering is natural
     /// and the band is one of the fixed widths; returns `false` (nothing done) otherwise.
     pub(crate) fn solve_padded(&mut self, z: &mut [f64]) -> bool {
         let n = self.n;
-        if self.perm.is_some() || self.bw != 8 || z.len() != n + 2 * self.bw {
+        if self.portable || self.perm.is_some() || self.bw != 8 || z.len() != n + 2 * self.bw {
             return false;
         }
         #[cfg(target_arch = "x86_64")]
@@ -219,7 +230,8 @@ impl BandLdl {
     pub(crate) fn solve_local(&mut self, b: &mut [f64], start: usize) {
         let n = self.n;
         #[cfg(target_arch = "x86_64")]
-        if self.perm.is_none()
+        if !self.portable
+            && self.perm.is_none()
             && self.bw == 8
             && b.len() == n
             && start < n
@@ -252,6 +264,7 @@ impl BandLdl {
         self.gather(b);
         #[cfg(target_arch = "x86_64")]
         if B == 8
+            && !self.portable
             && std::arch::is_x86_feature_detected!("fma")
             && std::arch::is_x86_feature_detected!("avx2")
         {
@@ -261,7 +274,7 @@ impl BandLdl {
             return;
         }
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
+        if !self.portable && std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU supports AVX2 (checked just above).
             unsafe { sweeps_avx2::<B>(n, &self.lc, &self.lr, &self.dinv, &mut self.work) };
         } else {
@@ -378,6 +391,8 @@ pub(crate) struct DiagPair {
     p: Vec<f64>,
     s: Vec<f64>,
     y: Vec<f64>,
+    /// Use the portable loops even where the CPU has AVX2 (see [`BandLdl`]).
+    portable: bool,
 }
 
 impl DiagPair {
@@ -454,7 +469,14 @@ impl DiagPair {
             p: vec![0.0; n + 2 * bw],
             s: vec![0.0; n + 2 * bw],
             y: vec![0.0; n],
+            portable: false,
         }
+    }
+
+    /// From now on, multiply with the portable loops only.
+    #[cfg(test)]
+    fn force_portable(&mut self) {
+        self.portable = true;
     }
 
     /// Padding of the vectors of [`DiagPair::apply_padded`] on each side.
@@ -494,7 +516,7 @@ impl DiagPair {
             (&self.c[..], &self.c_off[..]),
         );
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
+        if !self.portable && std::arch::is_x86_feature_detected!("avx2") {
             let done = n / GROUP * GROUP;
             // SAFETY: the CPU supports AVX2 (checked just above); the lengths are those the
             // kernel requires (`p`, `s`: `n + 2·bw` with every offset ≤ 2·bw; `blk` holds
@@ -883,5 +905,267 @@ fn local_sweeps8_fma(n: usize, lc: &[f64], lr: &[f64], dinv: &[f64], z: &mut [f6
     }
     for v in &mut z[B..B + lo] {
         *v = 0.0;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    //! The band `LDLᵀ` and the diagonal mat-vec on their own, against dense references
+    //! (nalgebra's LU and a plain double loop), on the detected kernels and on the portable
+    //! ones forced (the path of CPUs without AVX2/FMA and of padded bandwidths 40-64).
+    use super::{BandLdl, DiagPair};
+    use nalgebra::{DMatrix, DVector};
+
+    /// A small deterministic generator (xorshift64*) for test matrices: values in [-1, 1).
+    struct Rng(u64);
+    impl Rng {
+        fn next(&mut self) -> f64 {
+            self.0 ^= self.0 >> 12;
+            self.0 ^= self.0 << 25;
+            self.0 ^= self.0 >> 27;
+            let u = self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11;
+            2.0 * (u as f64 / (1u64 << 53) as f64) - 1.0
+        }
+    }
+
+    /// A symmetric, strictly diagonally dominant (so positive definite) band matrix of
+    /// half-bandwidth `hb`, as CSR with sorted columns, with its dense copy; `perm` renumbers
+    /// the unknowns (`perm[new] = old`) so that the band is hidden in the natural ordering.
+    fn spd_band(
+        n: usize,
+        hb: usize,
+        seed: u64,
+        perm: Option<&[usize]>,
+    ) -> (Vec<usize>, Vec<usize>, Vec<f64>, DMatrix<f64>) {
+        let mut rng = Rng(seed);
+        let mut a = DMatrix::<f64>::zeros(n, n);
+        for i in 0..n {
+            for j in i + 1..(i + hb + 1).min(n) {
+                let v = rng.next();
+                a[(i, j)] = v;
+                a[(j, i)] = v;
+            }
+        }
+        for i in 0..n {
+            let off: f64 = (0..n).filter(|&j| j != i).map(|j| a[(i, j)].abs()).sum();
+            a[(i, i)] = off + 1.0 + rng.next().abs();
+        }
+        if let Some(p) = perm {
+            a = DMatrix::from_fn(n, n, |i, j| a[(p[i], p[j])]);
+        }
+        let (mut row_ptr, mut col_idx, mut vals) = (vec![0], Vec::new(), Vec::new());
+        for i in 0..n {
+            for j in 0..n {
+                if a[(i, j)] != 0.0 {
+                    col_idx.push(j);
+                    vals.push(a[(i, j)]);
+                }
+            }
+            row_ptr.push(col_idx.len());
+        }
+        (row_ptr, col_idx, vals, a)
+    }
+
+    fn rhs(n: usize, seed: u64) -> Vec<f64> {
+        let mut rng = Rng(seed);
+        (0..n).map(|_| rng.next()).collect()
+    }
+
+    fn rel_err(x: &[f64], reference: &[f64]) -> f64 {
+        let scale = reference.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+        x.iter()
+            .zip(reference)
+            .fold(0.0_f64, |m, (a, b)| m.max((a - b).abs()))
+            / scale
+    }
+
+    fn dense_solve(a: &DMatrix<f64>, b: &[f64]) -> Vec<f64> {
+        let x = a
+            .clone()
+            .lu()
+            .solve(&DVector::from_column_slice(b))
+            .unwrap_or_else(|| DVector::zeros(b.len()));
+        x.as_slice().to_vec()
+    }
+
+    /// Every fixed width (8, 16, 24, 32 after padding to a multiple of 8) and the general
+    /// kernel (40-64), on both kernel sets: the solution matches the dense LU to 1e-14 of
+    /// its largest entry (measured up to 8.6e-16; these matrices are diagonally dominant,
+    /// condition numbers below 10). The AVX2 kernels of widths 16-32 sum in the portable
+    /// order and agree exactly; the FMA kernel of width 8 rounds each product-sum once
+    /// instead of twice and differs by a few ulps (measured up to 2.8e-16 of the largest
+    /// entry, bound 1e-15): the one place where linearized results depend on the CPU.
+    #[test]
+    fn ldlt_matches_the_dense_lu_on_both_kernel_sets() {
+        let n = 300;
+        for hb in [1, 3, 8, 11, 16, 20, 24, 29, 32, 40, 57, 64] {
+            let (rp, ci, v, a) = spd_band(n, hb, 7 + hb as u64, None);
+            let b = rhs(n, 99);
+            let reference = dense_solve(&a, &b);
+            let mut fast = BandLdl::new(n, &rp, &ci, &v).expect("SPD band within MAX_BW");
+            assert_eq!(
+                fast.bandwidth(),
+                hb.div_ceil(8) * 8,
+                "padded bandwidth, hb {hb}"
+            );
+            let mut portable = BandLdl::new(n, &rp, &ci, &v).expect("SPD band within MAX_BW");
+            portable.force_portable();
+            let (mut x1, mut x2) = (b.clone(), b.clone());
+            fast.solve(&mut x1);
+            portable.solve(&mut x2);
+            assert!(
+                rel_err(&x1, &reference) < 1e-14,
+                "hb {hb}: {}",
+                rel_err(&x1, &reference)
+            );
+            assert!(
+                rel_err(&x2, &reference) < 1e-14,
+                "hb {hb}: {}",
+                rel_err(&x2, &reference)
+            );
+            if fast.bandwidth() == 8 {
+                assert!(
+                    rel_err(&x1, &x2) < 1e-15,
+                    "hb {hb}: kernels {}",
+                    rel_err(&x1, &x2)
+                );
+            } else {
+                assert_eq!(
+                    x1, x2,
+                    "hb {hb}: AVX2 and portable sweeps sum in the same order"
+                );
+            }
+        }
+    }
+
+    /// A band hidden by a random renumbering: the reverse Cuthill–McKee ordering finds a
+    /// band again (half-width at most 3·hb; the hidden one is hb), and the solution in the
+    /// caller's numbering matches the dense LU.
+    #[test]
+    fn rcm_recovers_a_hidden_band() {
+        let (n, hb) = (240, 4);
+        let mut perm: Vec<usize> = (0..n).collect();
+        let mut rng = Rng(5);
+        for i in (1..n).rev() {
+            let j = ((rng.next() + 1.0) * 0.5 * (i + 1) as f64) as usize % (i + 1);
+            perm.swap(i, j);
+        }
+        let (rp, ci, v, a) = spd_band(n, hb, 3, Some(&perm));
+        let mut f = BandLdl::new(n, &rp, &ci, &v).expect("RCM brings the band under MAX_BW");
+        let order = f
+            .perm()
+            .expect("the natural ordering is not a band")
+            .to_vec();
+        let mut sorted = order.clone();
+        sorted.sort_unstable();
+        assert_eq!(
+            sorted,
+            (0..n).collect::<Vec<_>>(),
+            "RCM gives a permutation"
+        );
+        assert!(
+            f.bandwidth() <= (3 * hb).div_ceil(8) * 8,
+            "bandwidth {}",
+            f.bandwidth()
+        );
+        let b = rhs(n, 11);
+        let mut x = b.clone();
+        f.solve(&mut x);
+        assert!(rel_err(&x, &dense_solve(&a, &b)) < 1e-14);
+    }
+
+    /// The fast entry points of the linearized stepper give the plain solve's answer: the
+    /// padded solve exactly (the same kernel), the local solve of a right-hand side that is
+    /// zero before `start` to 1e-20 of the largest entry (it stops once the values have
+    /// decayed below 1e-24 of their maximum); with the portable kernels forced, the padded
+    /// solve declines (returns false) and the local one falls back to the plain solve.
+    #[test]
+    fn padded_and_local_solves_equal_the_plain_solve() {
+        let n = 400;
+        let (rp, ci, v, _) = spd_band(n, 8, 21, None);
+        for portable in [false, true] {
+            let mut f = BandLdl::new(n, &rp, &ci, &v).expect("SPD band");
+            if portable {
+                f.force_portable();
+            }
+            let b = rhs(n, 4);
+            let mut plain = b.clone();
+            f.solve(&mut plain);
+            let pad = f.padding();
+            let mut z = vec![7.0; n + 2 * pad];
+            z[pad..pad + n].copy_from_slice(&b);
+            let done = f.solve_padded(&mut z);
+            let fast_kernels = cfg!(target_arch = "x86_64")
+                && std::arch::is_x86_feature_detected!("fma")
+                && std::arch::is_x86_feature_detected!("avx2");
+            assert_eq!(done, fast_kernels && !portable);
+            if done {
+                assert_eq!(&z[pad..pad + n], &plain[..]);
+            }
+            let start = 150;
+            let mut e = vec![0.0; n];
+            e[start] = 1.0;
+            let mut reference = e.clone();
+            f.solve(&mut reference);
+            let mut local = e.clone();
+            f.solve_local(&mut local, start);
+            assert!(
+                rel_err(&local, &reference) < 1e-20,
+                "{}",
+                rel_err(&local, &reference)
+            );
+        }
+    }
+
+    /// What the band solver must refuse (the caller then uses the general sparse LU): an
+    /// unsymmetric matrix, one that is not positive definite, and a band wider than 64.
+    #[test]
+    fn unsymmetric_indefinite_and_wide_matrices_are_refused() {
+        let n = 50;
+        let (rp, ci, mut v, _) = spd_band(n, 2, 1, None);
+        v[1] += 0.5; // A[0, 1] ≠ A[1, 0]
+        assert!(BandLdl::new(n, &rp, &ci, &v).is_none(), "unsymmetric");
+        let (rp, ci, mut v, _) = spd_band(n, 2, 1, None);
+        let d = (rp[10]..rp[11]).find(|&k| ci[k] == 10).unwrap_or(0);
+        v[d] = -v[d]; // a negative diagonal entry: indefinite
+        assert!(BandLdl::new(n, &rp, &ci, &v).is_none(), "indefinite");
+        let (rp, ci, v, _) = spd_band(200, 65, 1, None);
+        assert!(
+            BandLdl::new(200, &rp, &ci, &v).is_none(),
+            "half-bandwidth 65 > 64"
+        );
+    }
+
+    /// `M·p + C·s` by diagonals (natural and reordered) against a dense double loop, on the
+    /// AVX2 kernel and the portable loops; the two sum each row in the same order, so they
+    /// agree exactly.
+    #[test]
+    fn diagonal_matvec_matches_the_dense_product_on_both_kernel_sets() {
+        let n = 203; // 12 complete groups of 16 rows and 11 rows after them
+        let (rp, ci, _, _) = spd_band(n, 6, 2, None);
+        let mut rng = Rng(8);
+        let mc: Vec<[f64; 2]> = (0..ci.len()).map(|_| [rng.next(), rng.next()]).collect();
+        let (p, s) = (rhs(n, 31), rhs(n, 32));
+        let mut reference = vec![0.0; n];
+        for r in 0..n {
+            for k in rp[r]..rp[r + 1] {
+                reference[r] += mc[k][0] * p[ci[k]] + mc[k][1] * s[ci[k]];
+            }
+        }
+        let reversed: Vec<usize> = (0..n).rev().collect();
+        for perm in [None, Some(&reversed[..])] {
+            let mut fast = DiagPair::new(n, &rp, &ci, &mc, perm);
+            let mut portable = DiagPair::new(n, &rp, &ci, &mc, perm);
+            portable.force_portable();
+            let (mut y1, mut y2) = (vec![0.0; n], vec![0.0; n]);
+            fast.apply(&p, &s, &mut y1);
+            portable.apply(&p, &s, &mut y2);
+            assert!(
+                rel_err(&y1, &reference) < 1e-15,
+                "{}",
+                rel_err(&y1, &reference)
+            );
+            assert_eq!(y1, y2, "AVX2 and portable loops sum in the same order");
+        }
     }
 }
