@@ -276,8 +276,9 @@ fn bfs(
     }
 }
 
-/// Reverse Cuthill–McKee ordering of the graph `(ptr, adj)`: `order[new] = old`.
-fn reverse_cuthill_mckee(ptr: &[usize], adj: &[usize]) -> Vec<usize> {
+/// Reverse Cuthill–McKee ordering of the graph `(ptr, adj)`: `order[new] = old`. The one
+/// ordering of both band solvers (this bordered LU and [`crate::band_ldl::BandLdl`]).
+pub(crate) fn reverse_cuthill_mckee(ptr: &[usize], adj: &[usize]) -> Vec<usize> {
     let m = ptr.len() - 1;
     let degree = |v: usize| ptr[v + 1] - ptr[v];
     let min_degree = |vs: &[usize]| vs.iter().copied().min_by_key(|&v| (degree(v), v));

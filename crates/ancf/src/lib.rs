@@ -7,6 +7,7 @@
 //!
 //! Units are SI throughout; `x` runs along the track, `z` is vertical, positive up.
 
+pub mod band_ldl;
 pub mod banded;
 pub mod catenary;
 pub mod dynamics;

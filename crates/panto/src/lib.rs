@@ -1,5 +1,4 @@
 pub use ancf;
-mod band;
 pub mod body_vibration;
 pub mod config;
 pub mod controller;

@@ -71,7 +71,7 @@
 //! static tolerance and is not turned into an initial acceleration (that would need a
 //! factorization of `M`).
 
-use crate::band::{BandLdl, DiagPair};
+use ancf::band_ldl::{BandLdl, DiagPair};
 use crate::body_vibration::BodyState;
 use crate::controller::MeasuredSignal;
 use crate::coupled::{ContactState, CoupledSystem, Track};

@@ -1,4 +1,5 @@
-//! A symmetric banded `LDLᵀ` solver for the constant iteration matrix of the linearized mode,
+//! A symmetric banded `LDLᵀ` solver for the constant iteration matrix of the linearized mode
+//! (`panto::linearized`),
 //! with a reverse Cuthill–McKee ordering and the matrices of the step's mat-vec stored by
 //! diagonals in the same ordering.
 //!
@@ -17,7 +18,7 @@
 const MAX_BW: usize = 64;
 
 /// `LDLᵀ` of a symmetric positive definite band matrix in a bandwidth-reducing ordering.
-pub(crate) struct BandLdl {
+pub struct BandLdl {
     n: usize,
     bw: usize,
     /// `perm[new] = old`; `None` for the identity.
@@ -35,53 +36,18 @@ pub(crate) struct BandLdl {
 }
 
 /// Reverse Cuthill–McKee ordering of the graph of a structurally symmetric CSR pattern;
-/// `perm[new] = old`.
-pub(crate) fn rcm(n: usize, row_ptr: &[usize], col_idx: &[usize]) -> Vec<usize> {
-    let degree: Vec<usize> = (0..n).map(|i| row_ptr[i + 1] - row_ptr[i]).collect();
-    let mut visited = vec![false; n];
-    let mut order = Vec::with_capacity(n);
-    let mut nbrs = Vec::new();
-    let bfs =
-        |start: usize, visited: &mut Vec<bool>, order: &mut Vec<usize>, nbrs: &mut Vec<usize>| {
-            let first = order.len();
-            visited[start] = true;
-            order.push(start);
-            let mut head = first;
-            while head < order.len() {
-                let i = order[head];
-                head += 1;
-                nbrs.clear();
-                for &c in &col_idx[row_ptr[i]..row_ptr[i + 1]] {
-                    if !visited[c] {
-                        visited[c] = true;
-                        nbrs.push(c);
-                    }
-                }
-                nbrs.sort_by_key(|&c| degree[c]);
-                order.extend_from_slice(nbrs);
-            }
-            first
-        };
-    while order.len() < n {
-        // Start of a component: a pseudo-peripheral node (end of a BFS from the
-        // lowest-degree unvisited node).
-        let Some(seed) = (0..n).filter(|&i| !visited[i]).min_by_key(|&i| degree[i]) else {
-            break;
-        };
-        let mut trial = visited.clone();
-        let mut tmp = Vec::new();
-        bfs(seed, &mut trial, &mut tmp, &mut nbrs);
-        let start = tmp.last().copied().unwrap_or(seed);
-        bfs(start, &mut visited, &mut order, &mut nbrs);
-    }
-    order.reverse();
-    order
+/// `perm[new] = old`. The ordering of [`crate::banded`] (George–Liu pseudo-peripheral start
+/// vertices), shared by both band solvers; a diagonal entry is a self-loop, which the search
+/// skips.
+fn rcm(n: usize, row_ptr: &[usize], col_idx: &[usize]) -> Vec<usize> {
+    debug_assert_eq!(row_ptr.len(), n + 1);
+    crate::banded::reverse_cuthill_mckee(row_ptr, col_idx)
 }
 
 impl BandLdl {
     /// Factorizes the symmetric matrix given as CSR (`row_ptr`, `col_idx`, `vals`), or
     /// returns `None` if it is not symmetric, not positive definite, or too wide a band.
-    pub(crate) fn new(
+    pub fn new(
         n: usize,
         row_ptr: &[usize],
         col_idx: &[usize],
@@ -180,17 +146,17 @@ impl BandLdl {
     }
 
     /// Half-bandwidth in the chosen ordering.
-    pub(crate) fn bandwidth(&self) -> usize {
+    pub fn bandwidth(&self) -> usize {
         self.bw
     }
 
     /// The ordering, `perm[new] = old` (`None`: natural).
-    pub(crate) fn perm(&self) -> Option<&[usize]> {
+    pub fn perm(&self) -> Option<&[usize]> {
         self.perm.as_deref()
     }
 
     /// Padding that [`BandLdl::solve_padded`] needs on both sides of the vector.
-    pub(crate) fn padding(&self) -> usize {
+    pub fn padding(&self) -> usize {
         self.bw
     }
 
@@ -204,7 +170,7 @@ impl BandLdl {
     /// Solves in place on `z = [pad; b; pad]` with `pad = `[`BandLdl::padding`] entries on
     /// each side (their values are overwritten), without copies, if the ordering is natural
     /// and the band is one of the fixed widths; returns `false` (nothing done) otherwise.
-    pub(crate) fn solve_padded(&mut self, z: &mut [f64]) -> bool {
+    pub fn solve_padded(&mut self, z: &mut [f64]) -> bool {
         let n = self.n;
         if self.portable || self.perm.is_some() || self.bw != 8 || z.len() != n + 2 * self.bw {
             return false;
@@ -227,7 +193,7 @@ impl BandLdl {
     /// maximum for 32 rows (the columns decay geometrically along the wire; entries that
     /// small are below round-off of the solution and are trimmed by the caller anyway).
     /// Falls back to [`BandLdl::solve`] for a reordered or wider band.
-    pub(crate) fn solve_local(&mut self, b: &mut [f64], start: usize) {
+    pub fn solve_local(&mut self, b: &mut [f64], start: usize) {
         let n = self.n;
         #[cfg(target_arch = "x86_64")]
         if !self.portable
@@ -249,7 +215,7 @@ impl BandLdl {
     }
 
     /// Solves `A x = b` in place (natural ordering of `b`).
-    pub(crate) fn solve(&mut self, b: &mut [f64]) {
+    pub fn solve(&mut self, b: &mut [f64]) {
         match self.bw {
             8 => self.solve_fixed::<8>(b),
             16 => self.solve_fixed::<16>(b),
@@ -368,7 +334,7 @@ fn bandwidth(n: usize, row_ptr: &[usize], col_idx: &[usize], iperm: Option<&[usi
 }
 
 /// `y = M·p + C·s` for two matrices stored by diagonals in a band ordering.
-pub(crate) struct DiagPair {
+pub struct DiagPair {
     n: usize,
     bw: usize,
     /// The diagonals of `M` that are not all zero: `m[k·n + i] = M[i, i + m_off[k] − bw]`
@@ -397,7 +363,7 @@ pub(crate) struct DiagPair {
 
 impl DiagPair {
     /// From CSR matrices (natural ordering) and the band ordering `perm[new] = old`.
-    pub(crate) fn new(
+    pub fn new(
         n: usize,
         row_ptr: &[usize],
         col_idx: &[usize],
@@ -480,14 +446,14 @@ impl DiagPair {
     }
 
     /// Padding of the vectors of [`DiagPair::apply_padded`] on each side.
-    pub(crate) fn padding(&self) -> usize {
+    pub fn padding(&self) -> usize {
         self.bw
     }
 
     /// `out = M·p + C·s − f0` with `p`, `s` given padded (`padding` zeros on each side) in
     /// the natural ordering, without copies; returns `false` (nothing done) for a reordered
     /// band or mismatched lengths.
-    pub(crate) fn apply_padded(
+    pub fn apply_padded(
         &mut self,
         p: &[f64],
         s: &[f64],
@@ -547,7 +513,7 @@ impl DiagPair {
     }
 
     /// `out = M·p + C·s` (natural ordering).
-    pub(crate) fn apply(&mut self, p: &[f64], s: &[f64], out: &mut [f64]) {
+    pub fn apply(&mut self, p: &[f64], s: &[f64], out: &mut [f64]) {
         let (n, bw) = (self.n, self.bw);
         match &self.perm {
             Some(pm) => {
