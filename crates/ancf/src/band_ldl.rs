@@ -47,12 +47,7 @@ fn rcm(n: usize, row_ptr: &[usize], col_idx: &[usize]) -> Vec<usize> {
 impl BandLdl {
     /// Factorizes the symmetric matrix given as CSR (`row_ptr`, `col_idx`, `vals`), or
     /// returns `None` if it is not symmetric, not positive definite, or too wide a band.
-    pub fn new(
-        n: usize,
-        row_ptr: &[usize],
-        col_idx: &[usize],
-        vals: &[f64],
-    ) -> Option<Self> {
+    pub fn new(n: usize, row_ptr: &[usize], col_idx: &[usize], vals: &[f64]) -> Option<Self> {
         let natural_bw = bandwidth(n, row_ptr, col_idx, None);
         let p = rcm(n, row_ptr, col_idx);
         let mut ip = vec![0usize; n];
@@ -453,13 +448,7 @@ impl DiagPair {
     /// `out = M·p + C·s − f0` with `p`, `s` given padded (`padding` zeros on each side) in
     /// the natural ordering, without copies; returns `false` (nothing done) for a reordered
     /// band or mismatched lengths.
-    pub fn apply_padded(
-        &mut self,
-        p: &[f64],
-        s: &[f64],
-        f0: &[f64],
-        out: &mut [f64],
-    ) -> bool {
+    pub fn apply_padded(&mut self, p: &[f64], s: &[f64], f0: &[f64], out: &mut [f64]) -> bool {
         let n = self.n;
         if self.perm.is_some()
             || p.len() != n + 2 * self.bw

@@ -71,11 +71,11 @@
 //! static tolerance and is not turned into an initial acceleration (that would need a
 //! factorization of `M`).
 
-use ancf::band_ldl::{BandLdl, DiagPair};
 use crate::body_vibration::BodyState;
 use crate::controller::MeasuredSignal;
 use crate::coupled::{ContactState, CoupledSystem, Track};
 use crate::error::PantoError;
+use ancf::band_ldl::{BandLdl, DiagPair};
 use ancf::element::Vec8;
 use ancf::model::linearize::LinkLinearization;
 use ancf::{AncfError, DynamicSettings, SparseLu, SparsityPattern};
