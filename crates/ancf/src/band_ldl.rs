@@ -35,21 +35,14 @@ pub struct BandLdl {
     portable: bool,
 }
 
-/// Reverse Cuthill–McKee ordering of the graph of a structurally symmetric CSR pattern;
-/// `perm[new] = old`. The ordering of [`crate::banded`] (George–Liu pseudo-peripheral start
-/// vertices), shared by both band solvers; a diagonal entry is a self-loop, which the search
-/// skips.
-fn rcm(n: usize, row_ptr: &[usize], col_idx: &[usize]) -> Vec<usize> {
-    debug_assert_eq!(row_ptr.len(), n + 1);
-    crate::banded::reverse_cuthill_mckee(row_ptr, col_idx)
-}
-
 impl BandLdl {
     /// Factorizes the symmetric matrix given as CSR (`row_ptr`, `col_idx`, `vals`), or
     /// returns `None` if it is not symmetric, not positive definite, or too wide a band.
     pub fn new(n: usize, row_ptr: &[usize], col_idx: &[usize], vals: &[f64]) -> Option<Self> {
         let natural_bw = bandwidth(n, row_ptr, col_idx, None);
-        let p = rcm(n, row_ptr, col_idx);
+        // The ordering of both band solvers (`banded`'s reverse Cuthill–McKee with
+        // George–Liu start vertices); a diagonal entry is a self-loop, which it skips.
+        let p = crate::banded::reverse_cuthill_mckee(row_ptr, col_idx);
         let mut ip = vec![0usize; n];
         for (new, &old) in p.iter().enumerate() {
             ip[old] = new;
@@ -188,6 +181,9 @@ impl BandLdl {
     /// maximum for 32 rows (the columns decay geometrically along the wire; entries that
     /// small are below round-off of the solution and are trimmed by the caller anyway).
     /// Falls back to [`BandLdl::solve`] for a reordered or wider band.
+    ///
+    /// # Panics
+    /// If `b.len()` is not the matrix's order (the linearized stepper's vectors always are).
     pub fn solve_local(&mut self, b: &mut [f64], start: usize) {
         let n = self.n;
         #[cfg(target_arch = "x86_64")]
@@ -210,6 +206,9 @@ impl BandLdl {
     }
 
     /// Solves `A x = b` in place (natural ordering of `b`).
+    ///
+    /// # Panics
+    /// If `b.len()` is not the matrix's order.
     pub fn solve(&mut self, b: &mut [f64]) {
         match self.bw {
             8 => self.solve_fixed::<8>(b),
@@ -502,6 +501,9 @@ impl DiagPair {
     }
 
     /// `out = M·p + C·s` (natural ordering).
+    ///
+    /// # Panics
+    /// If `p`, `s` or `out` is not of the matrices' order.
     pub fn apply(&mut self, p: &[f64], s: &[f64], out: &mut [f64]) {
         let (n, bw) = (self.n, self.bw);
         match &self.perm {
