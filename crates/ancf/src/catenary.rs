@@ -73,7 +73,8 @@
 use crate::element::CableSection;
 use crate::irregularity::Irregularity;
 use crate::model::{LinkSpec, LinkTop, Model, WireEnd, WirePoint, WireSpec};
-use crate::presets::{check, check_spans};
+use crate::presets::check;
+use crate::schema::{self, Field};
 use crate::substructure::{reactions, set_preloads_to_forces, solve};
 use crate::{AncfError, Result};
 use nalgebra::Vector2;
@@ -150,30 +151,43 @@ impl WireSectionParams {
         }
     }
 
+    /// The fields of `[wire.contact_wire]` and `[wire.messenger]`: range, unit, meaning
+    /// (defaults: those of [`CatenaryParams::default`]).
+    pub const SCHEMA: &'static [Field] = &[
+        Field::float("mass_per_length", "kg/m", "mass per unit length").positive(),
+        Field::float("tension", "N", "tension (balance weight), below EA / 2").positive(),
+        Field::float("axial_stiffness", "N", "axial stiffness EA").positive(),
+        Field::float("bending_stiffness", "N m^2", "bending stiffness EI").non_negative(),
+        Field::float(
+            "damping_time",
+            "s",
+            "Kelvin-Voigt retardation time D/E (0: no material damping)",
+        )
+        .non_negative(),
+        Field::float(
+            "drag_diameter",
+            "m",
+            "diameter for the air drag (0: no air drag on it)",
+        )
+        .min(0.0)
+        .below(1.0),
+        Field::float(
+            "rayleigh_alpha",
+            "1/s",
+            "Rayleigh damping alpha*M (0: none)",
+        )
+        .non_negative(),
+        Field::float(
+            "rayleigh_beta",
+            "s",
+            "Rayleigh damping beta*K with the static K (0: none)",
+        )
+        .non_negative(),
+    ];
+
     fn validate(&self, wire: &str) -> Result<()> {
         let name = |field: &str| format!("wire.{wire}.{field}");
-        let positive = [
-            ("mass_per_length", self.mass_per_length),
-            ("tension", self.tension),
-            ("axial_stiffness", self.axial_stiffness),
-        ];
-        for (field, v) in positive {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(AncfError::invalid(&name(field), v, "a finite number > 0"));
-            }
-        }
-        let non_negative = [
-            ("bending_stiffness", self.bending_stiffness),
-            ("damping_time", self.damping_time),
-            ("drag_diameter", self.drag_diameter),
-            ("rayleigh_alpha", self.rayleigh_alpha),
-            ("rayleigh_beta", self.rayleigh_beta),
-        ];
-        for (field, v) in non_negative {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(AncfError::invalid(&name(field), v, "a finite number >= 0"));
-            }
-        }
+        schema::check_typed(&format!("wire.{wire}"), self, Self::SCHEMA)?;
         if self.tension >= 0.5 * self.axial_stiffness {
             return Err(AncfError::invalid(
                 &name("tension"),
@@ -182,13 +196,6 @@ impl WireSectionParams {
                     "well below the axial stiffness EA = {}",
                     self.axial_stiffness
                 ),
-            ));
-        }
-        if self.drag_diameter >= 1.0 {
-            return Err(AncfError::invalid(
-                &name("drag_diameter"),
-                self.drag_diameter,
-                "in [0, 1) m",
             ));
         }
         Ok(())
@@ -322,10 +329,117 @@ pub struct CatenaryBuildReport {
 }
 
 impl CatenaryParams {
-    /// Checks every field's range; the error names the field as `wire.<field>`
-    /// (`wire.contact_wire.tension`, ...).
+    /// The fields of the `[wire]` section of kind `catenary`: range, unit and meaning
+    /// (defaults: [`Default`]).
+    pub const SCHEMA: &'static [Field] = &[
+        Field::float("span_length", "m", "span length").min(1.0),
+        Field::int("n_spans", "number of spans")
+            .min(1.0)
+            .max(1000.0),
+        Field::float(
+            "encumbrance",
+            "m",
+            "system height: messenger above contact wire at the supports",
+        )
+        .positive(),
+        Field::float(
+            "presag",
+            "m",
+            "contact-wire pre-sag at mid-span (parabolic, 0 at supports), below encumbrance",
+        )
+        .non_negative(),
+        Field::floats(
+            "dropper_positions",
+            1,
+            "m",
+            "dropper positions from the start of each span, strictly increasing, inside it",
+        )
+        .positive(),
+        Field::table(
+            "contact_wire",
+            WireSectionParams::SCHEMA,
+            "the contact wire",
+        ),
+        Field::table("messenger", WireSectionParams::SCHEMA, "the messenger wire"),
+        Field::float("dropper_stiffness", "N/m", "axial stiffness of a dropper").positive(),
+        Field::float("dropper_damping", "N s/m", "axial damping of a dropper").non_negative(),
+        Field::float(
+            "dropper_mass",
+            "kg",
+            "mass of a dropper (half lumped at each clamp)",
+        )
+        .non_negative(),
+        Field::float(
+            "clamp_mass_contact",
+            "kg",
+            "mass of a dropper clamp on the contact wire",
+        )
+        .non_negative(),
+        Field::float(
+            "clamp_mass_messenger",
+            "kg",
+            "mass of a dropper clamp on the messenger",
+        )
+        .non_negative(),
+        Field::bool(
+            "dropper_slack",
+            "true: droppers carry no compression (go slack)",
+        ),
+        Field::float(
+            "messenger_support_stiffness",
+            "N/m",
+            "vertical stiffness of an intermediate messenger support",
+        )
+        .non_negative(),
+        Field::float(
+            "messenger_support_damping",
+            "N s/m",
+            "vertical damping of an intermediate messenger support",
+        )
+        .non_negative(),
+        Field::float(
+            "steady_arm_mass",
+            "kg",
+            "lumped steady-arm mass on the contact wire",
+        )
+        .non_negative(),
+        Field::float(
+            "steady_arm_stiffness",
+            "N/m",
+            "vertical stiffness of a steady arm at an intermediate support",
+        )
+        .non_negative(),
+        Field::float(
+            "steady_arm_damping",
+            "N s/m",
+            "vertical damping of a steady arm at an intermediate support",
+        )
+        .non_negative(),
+        Field::float(
+            "element_length",
+            "m",
+            "target ANCF element length of both wires (at most span_length)",
+        )
+        .positive(),
+        Field::float("gravity", "m/s^2", "gravitational acceleration").non_negative(),
+        Field::float(
+            "drag_coefficient",
+            "",
+            "air drag coefficient C_D (with a drag_diameter)",
+        )
+        .non_negative(),
+        Field::float("fluid_density", "kg/m^3", "air density").non_negative(),
+        Field::table(
+            "irregularity",
+            Irregularity::SCHEMA,
+            "installation irregularities (default: none)",
+        ),
+    ];
+
+    /// Checks every field (ranges from [`Self::SCHEMA`], then the rules between fields);
+    /// the error names the field as `wire.<field>` (`wire.contact_wire.tension`, ...).
     pub fn validate(&self) -> Result<()> {
-        check_spans(self.span_length, self.n_spans)?;
+        schema::check_typed("wire", self, Self::SCHEMA)?;
         self.irregularity.validate("wire")?;
         if self.irregularity.holder_stiffness_cv != 0.0 {
             return Err(AncfError::invalid(
@@ -336,24 +450,11 @@ impl CatenaryParams {
             ));
         }
         check(
-            "encumbrance",
-            self.encumbrance,
-            self.encumbrance > 0.0,
-            "a finite number > 0",
-        )?;
-        check(
             "presag",
             self.presag,
-            self.presag >= 0.0 && self.presag < self.encumbrance,
-            "a finite number in [0, encumbrance)",
+            self.presag < self.encumbrance,
+            &format!("in [0, encumbrance = {}) m", self.encumbrance),
         )?;
-        if self.dropper_positions.is_empty() {
-            return Err(AncfError::invalid(
-                "wire.dropper_positions",
-                "[]",
-                "at least one dropper per span",
-            ));
-        }
         let mut prev = 0.0;
         for &x in &self.dropper_positions {
             if !(x.is_finite() && x > prev && x < self.span_length) {
@@ -371,36 +472,10 @@ impl CatenaryParams {
         self.contact_wire.validate("contact_wire")?;
         self.messenger.validate("messenger")?;
         check(
-            "dropper_stiffness",
-            self.dropper_stiffness,
-            self.dropper_stiffness > 0.0,
-            "a finite number > 0",
-        )?;
-        let non_negative = [
-            ("dropper_damping", self.dropper_damping),
-            ("dropper_mass", self.dropper_mass),
-            ("clamp_mass_contact", self.clamp_mass_contact),
-            ("clamp_mass_messenger", self.clamp_mass_messenger),
-            (
-                "messenger_support_stiffness",
-                self.messenger_support_stiffness,
-            ),
-            ("steady_arm_mass", self.steady_arm_mass),
-            ("steady_arm_stiffness", self.steady_arm_stiffness),
-            ("messenger_support_damping", self.messenger_support_damping),
-            ("steady_arm_damping", self.steady_arm_damping),
-            ("gravity", self.gravity),
-            ("drag_coefficient", self.drag_coefficient),
-            ("fluid_density", self.fluid_density),
-        ];
-        for (name, v) in non_negative {
-            check(name, v, v >= 0.0, "a finite number >= 0")?;
-        }
-        check(
             "element_length",
             self.element_length,
-            self.element_length > 0.0 && self.element_length <= self.span_length,
-            "in (0, span_length]",
+            self.element_length <= self.span_length,
+            &format!("in (0, span_length = {}] m", self.span_length),
         )?;
         Ok(())
     }

@@ -75,51 +75,71 @@ impl Default for DynamicSettings {
     }
 }
 
+/// The integrator's fields of a `[solver]` table: range, unit and meaning (defaults:
+/// those of the configuration, `panto::config::SolverConfig`).
+pub mod fields {
+    use crate::schema::Field;
+    /// `solver.dt`.
+    pub const DT: Field = Field::float("dt", "s", "time step").positive();
+    /// `solver.rho_inf`.
+    pub const RHO_INF: Field = Field::float(
+        "rho_inf",
+        "",
+        "generalized-alpha spectral radius at infinity",
+    )
+    .min(0.0)
+    .max(1.0);
+    /// `solver.tolerance`.
+    pub const TOLERANCE: Field = Field::float("tolerance", "", "relative residual tolerance")
+        .positive()
+        .below(1.0);
+    /// `solver.max_iterations`.
+    pub const MAX_ITERATIONS: Field = Field::int("max_iterations", "Newton iterations per step")
+        .min(1.0)
+        .max(1000.0);
+    /// `solver.modified_newton`.
+    pub const MODIFIED_NEWTON: Field =
+        Field::bool("modified_newton", "reuse the factorization across steps");
+    /// `solver.increment_tolerance`.
+    pub const INCREMENT_TOLERANCE: Field = Field::float(
+        "increment_tolerance",
+        "m",
+        "Newton increment test on the estimated position error (0 = off)",
+    )
+    .non_negative();
+    /// The refactorization ratio (not a configuration key).
+    pub const REFACTOR_RATIO: Field = Field::float(
+        "refactor_ratio",
+        "",
+        "modified Newton: refactorize when the residual falls by less than this",
+    )
+    .positive()
+    .below(1.0);
+}
+
 impl DynamicSettings {
-    /// Checks the ranges of every field.
+    /// Checks the ranges of every field ([`fields`]).
     pub fn validate(&self) -> Result<()> {
-        if !(self.dt.is_finite() && self.dt > 0.0) {
-            return Err(AncfError::invalid(
-                "solver.dt",
-                self.dt,
-                "a finite number > 0",
-            ));
-        }
-        if !(0.0..=1.0).contains(&self.rho_inf) {
-            return Err(AncfError::invalid(
-                "solver.rho_inf",
-                self.rho_inf,
-                "in [0, 1]",
-            ));
-        }
-        if !(self.tolerance.is_finite() && self.tolerance > 0.0 && self.tolerance < 1.0) {
-            return Err(AncfError::invalid(
-                "solver.tolerance",
-                self.tolerance,
-                "in (0, 1)",
-            ));
-        }
-        if self.max_iterations == 0 || self.max_iterations > 1000 {
-            return Err(AncfError::invalid(
-                "solver.max_iterations",
-                self.max_iterations,
-                "an integer in [1, 1000]",
-            ));
-        }
-        if !(self.increment_tolerance.is_finite() && self.increment_tolerance >= 0.0) {
-            return Err(AncfError::invalid(
-                "solver.increment_tolerance",
-                self.increment_tolerance,
-                "a finite length >= 0 m (0 turns the increment test off)",
-            ));
-        }
-        if !(self.refactor_ratio > 0.0 && self.refactor_ratio < 1.0) {
-            return Err(AncfError::invalid(
-                "solver.refactor_ratio",
-                self.refactor_ratio,
-                "in (0, 1)",
-            ));
-        }
+        use crate::schema::check_one;
+        use serde_json::json;
+        check_one("solver", &fields::DT, json!(self.dt))?;
+        check_one("solver", &fields::RHO_INF, json!(self.rho_inf))?;
+        check_one("solver", &fields::TOLERANCE, json!(self.tolerance))?;
+        check_one(
+            "solver",
+            &fields::MAX_ITERATIONS,
+            json!(self.max_iterations),
+        )?;
+        check_one(
+            "solver",
+            &fields::INCREMENT_TOLERANCE,
+            json!(self.increment_tolerance),
+        )?;
+        check_one(
+            "solver",
+            &fields::REFACTOR_RATIO,
+            json!(self.refactor_ratio),
+        )?;
         Ok(())
     }
 }

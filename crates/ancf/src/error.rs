@@ -106,3 +106,13 @@ pub fn try_with_capacity<T>(len: usize, what: &str) -> Result<Vec<T>> {
 
 /// Result alias of the crate.
 pub type Result<T> = std::result::Result<T, AncfError>;
+
+impl From<crate::schema::Violation> for AncfError {
+    fn from(v: crate::schema::Violation) -> Self {
+        AncfError::InvalidParameter {
+            name: v.name,
+            value: v.value,
+            expected: v.expected,
+        }
+    }
+}

@@ -37,6 +37,7 @@
 //! Defaults are all zero (the ideal line). No default value is claimed from a source; the
 //! study examples state the values they use and where they come from.
 
+use crate::schema::Field;
 use crate::{AncfError, Result};
 use rand_distr::{Distribution, LogNormal, Normal, Uniform};
 use rand_xoshiro::rand_core::SeedableRng;
@@ -105,6 +106,58 @@ enum Stream {
 }
 
 impl Irregularity {
+    /// The fields of a `[wire.irregularity]` table: range, unit and meaning (defaults:
+    /// [`Default`], the ideal line). The tables' rows are checked by [`Self::validate`].
+    pub const SCHEMA: &'static [Field] = &[
+        Field::int("seed", "seed of every random irregularity").min(0.0),
+        Field::float(
+            "height_std",
+            "m",
+            "std of independent contact-wire height deviations at each suspension point",
+        )
+        .min(0.0)
+        .max(MAX_LENGTH_STD),
+        Field::matrix(
+            "height_psd",
+            "1/m, m^2 m",
+            "one-sided PSD of the height deviation: rows [spatial frequency, PSD], log-log \
+             interpolated; empty: none",
+        ),
+        Field::matrix(
+            "height_table",
+            "m, m",
+            "measured height deviations: rows [x, dz]; empty: none",
+        ),
+        Field::float(
+            "dropper_length_std",
+            "m",
+            "std of the dropper-length errors (catenary; + = longer)",
+        )
+        .min(0.0)
+        .max(MAX_LENGTH_STD),
+        Field::float(
+            "holder_stiffness_cv",
+            "",
+            "coefficient of variation of the holder stiffness (trolley wire), log-normal",
+        )
+        .min(0.0)
+        .max(MAX_STIFFNESS_CV),
+        Field::float(
+            "dropper_stiffness_cv",
+            "",
+            "coefficient of variation of the dropper stiffness (catenary), log-normal",
+        )
+        .min(0.0)
+        .max(MAX_STIFFNESS_CV),
+        Field::float(
+            "steady_arm_stiffness_cv",
+            "",
+            "coefficient of variation of the steady-arm stiffness (catenary), log-normal",
+        )
+        .min(0.0)
+        .max(MAX_STIFFNESS_CV),
+    ];
+
     /// True when nothing is perturbed.
     pub fn is_ideal(&self) -> bool {
         self.height_std == 0.0
@@ -119,32 +172,7 @@ impl Irregularity {
     /// Checks every field; errors name it as `<prefix>.irregularity.<field>`.
     pub fn validate(&self, prefix: &str) -> Result<()> {
         let name = |f: &str| format!("{prefix}.irregularity.{f}");
-        let std_ok = |v: f64| v.is_finite() && (0.0..=MAX_LENGTH_STD).contains(&v);
-        for (field, v) in [
-            ("height_std", self.height_std),
-            ("dropper_length_std", self.dropper_length_std),
-        ] {
-            if !std_ok(v) {
-                return Err(AncfError::invalid(
-                    &name(field),
-                    v,
-                    &format!("a finite number in [0, {MAX_LENGTH_STD}] m"),
-                ));
-            }
-        }
-        for (field, v) in [
-            ("holder_stiffness_cv", self.holder_stiffness_cv),
-            ("dropper_stiffness_cv", self.dropper_stiffness_cv),
-            ("steady_arm_stiffness_cv", self.steady_arm_stiffness_cv),
-        ] {
-            if !(v.is_finite() && (0.0..=MAX_STIFFNESS_CV).contains(&v)) {
-                return Err(AncfError::invalid(
-                    &name(field),
-                    v,
-                    &format!("a finite number in [0, {MAX_STIFFNESS_CV}]"),
-                ));
-            }
-        }
+        crate::schema::check_typed(&format!("{prefix}.irregularity"), self, Self::SCHEMA)?;
         check_table(&self.height_psd, 2, |row| row[0] > 0.0 && row[1] >= 0.0).map_err(
             |(row, what)| {
                 AncfError::invalid(

@@ -17,6 +17,7 @@ pub mod error;
 pub mod irregularity;
 pub mod model;
 pub mod presets;
+pub mod schema;
 pub mod sparse;
 pub mod statics;
 mod substructure;

@@ -30,6 +30,7 @@
 use crate::element::CableSection;
 use crate::irregularity::Irregularity;
 use crate::model::{LinkSpec, LinkTop, Model, WireEnd, WirePoint, WireSpec};
+use crate::schema::{self, Field};
 use crate::substructure::{reactions, set_preloads_to_forces, solve};
 use crate::{AncfError, Result};
 use serde::{Deserialize, Serialize};
@@ -114,9 +115,84 @@ pub(crate) fn check(name: &str, v: f64, ok: bool, expected: &str) -> Result<()> 
 }
 
 impl TrolleyWireParams {
-    /// Checks every field's range; the error names the field as `wire.<field>`.
+    /// The fields of the `[wire]` section of kind `trolley`: range, unit and meaning (the
+    /// defaults are those of [`Default`]). Reasons for the narrower ranges: E and ρ are
+    /// narrowed to the materials of contact wires (copper, bronze, aluminium, steel: E
+    /// 7e10-2.1e11 Pa, ρ 2700-8960 kg/m³) with a wide margin (E = 1e300 Pa gave a non-finite
+    /// state, ρ = 1e-300 an overflowing solve, ρ = 1e6 kg/m³ a static solve that did not
+    /// converge); gravity up to twice the Earth's (1e3 m/s² did not converge statically);
+    /// tension from 1 kN (real contact wires: 10-30 kN; at 1 N the wire cannot carry the
+    /// pantograph's static force); spans of at least 1 m (real: 30-80 m; 1e-300 m gave a NaN
+    /// residual).
+    pub const SCHEMA: &'static [Field] = &[
+        Field::float("span_length", "m", "span length S (Table 1)").min(1.0),
+        Field::int("n_spans", "number of spans (Table 1)")
+            .min(1.0)
+            .max(1000.0),
+        Field::int(
+            "holders_per_span",
+            "holders per span, at (i + 0.5) * S / n from each support",
+        )
+        .min(0.0)
+        .max(1000.0),
+        Field::float("diameter", "m", "wire diameter d (Table 1)")
+            .positive()
+            .below(1.0),
+        Field::float("youngs_modulus", "Pa", "Young's modulus E (Table 1)")
+            .min(1e9)
+            .max(1e12),
+        Field::float("density", "kg/m^3", "mass density rho (Table 1)")
+            .min(500.0)
+            .max(2e4),
+        Field::float(
+            "damping_parameter",
+            "Pa s",
+            "Kelvin-Voigt material viscosity D (Table 1)",
+        )
+        .non_negative(),
+        Field::float("drag_coefficient", "", "air drag coefficient C_D (Table 1)").non_negative(),
+        Field::float("fluid_density", "kg/m^3", "air density rho_f (Table 1)").non_negative(),
+        Field::float("gravity", "m/s^2", "gravitational acceleration g (Table 1)")
+            .min(0.0)
+            .max(20.0),
+        Field::float("tension", "N", "wire tension T (Table 1)").min(1e3),
+        Field::float(
+            "element_length",
+            "m",
+            "ANCF element length (at most span_length)",
+        )
+        .positive(),
+        Field::float(
+            "holder_stiffness",
+            "N/m",
+            "holder stiffness (not in the paper)",
+        )
+        .non_negative(),
+        Field::float("holder_damping", "N s/m", "holder damping").non_negative(),
+        Field::bool("holder_slack", "true: holders carry no compression"),
+        Field::float(
+            "rayleigh_alpha",
+            "1/s",
+            "Rayleigh damping of the wire: mass-proportional alpha",
+        )
+        .non_negative(),
+        Field::float(
+            "rayleigh_beta",
+            "s",
+            "Rayleigh damping of the wire: stiffness-proportional beta (static K)",
+        )
+        .non_negative(),
+        Field::table(
+            "irregularity",
+            Irregularity::SCHEMA,
+            "installation irregularities (default: none)",
+        ),
+    ];
+
+    /// Checks every field (ranges from [`Self::SCHEMA`], then the rules between fields);
+    /// the error names the field as `wire.<field>`.
     pub fn validate(&self) -> Result<()> {
-        check_spans(self.span_length, self.n_spans)?;
+        schema::check_typed("wire", self, Self::SCHEMA)?;
         self.irregularity.validate("wire")?;
         for (field, v) in [
             ("dropper_length_std", self.irregularity.dropper_length_std),
@@ -138,99 +214,23 @@ impl TrolleyWireParams {
                 ));
             }
         }
-        if self.holders_per_span > 1000 {
-            return Err(AncfError::invalid(
-                "wire.holders_per_span",
-                self.holders_per_span,
-                "an integer in [0, 1000]",
-            ));
-        }
-        check(
-            "diameter",
-            self.diameter,
-            self.diameter > 0.0 && self.diameter < 1.0,
-            "in (0, 1) m",
-        )?;
-        // Narrowed to the materials of contact wires (copper, bronze, aluminium, steel:
-        // E 7e10-2.1e11 Pa, ρ 2700-8960 kg/m³) with a wide margin: E = 1e300 Pa gave a
-        // non-finite state, ρ = 1e-300 an overflowing solve and ρ = 1e6 kg/m³ (a wire
-        // sagging under its own weight far beyond its tension) a static solve that did not
-        // converge.
-        check(
-            "youngs_modulus",
-            self.youngs_modulus,
-            (1e9..=1e12).contains(&self.youngs_modulus),
-            "in [1e9, 1e12] Pa",
-        )?;
-        check(
-            "density",
-            self.density,
-            (500.0..=2e4).contains(&self.density),
-            "in [500, 2e4] kg/m^3",
-        )?;
-        check(
-            "damping_parameter",
-            self.damping_parameter,
-            self.damping_parameter >= 0.0,
-            "a finite number >= 0",
-        )?;
-        check(
-            "drag_coefficient",
-            self.drag_coefficient,
-            self.drag_coefficient >= 0.0,
-            "a finite number >= 0",
-        )?;
-        check(
-            "fluid_density",
-            self.fluid_density,
-            self.fluid_density >= 0.0,
-            "a finite number >= 0",
-        )?;
-        // Gravity up to twice the Earth's (1e3 m/s² did not converge statically); tension from
-        // 1 kN (real contact wires: 10-30 kN; at 1 N the wire cannot carry the pantograph's
-        // static force and the static solve failed).
-        check(
-            "gravity",
-            self.gravity,
-            (0.0..=20.0).contains(&self.gravity),
-            "in [0, 20] m/s^2",
-        )?;
-        check(
-            "tension",
-            self.tension,
-            self.tension >= 1e3,
-            "a finite number >= 1e3 N",
-        )?;
         check(
             "element_length",
             self.element_length,
-            self.element_length > 0.0 && self.element_length <= self.span_length,
-            "in (0, span_length]",
+            self.element_length <= self.span_length,
+            &format!("in (0, span_length = {}] m", self.span_length),
         )?;
-        check(
-            "holder_stiffness",
-            self.holder_stiffness,
-            self.holder_stiffness >= 0.0,
-            "a finite number >= 0",
-        )?;
-        check(
-            "holder_damping",
-            self.holder_damping,
-            self.holder_damping >= 0.0,
-            "a finite number >= 0",
-        )?;
-        check(
-            "rayleigh_alpha",
-            self.rayleigh_alpha,
-            self.rayleigh_alpha >= 0.0,
-            "a finite number >= 0",
-        )?;
-        check(
-            "rayleigh_beta",
-            self.rayleigh_beta,
-            self.rayleigh_beta >= 0.0,
-            "a finite number >= 0",
-        )?;
+        let ea = self.section().axial_stiffness;
+        if self.tension >= 0.5 * ea {
+            return Err(AncfError::invalid(
+                "wire.tension",
+                self.tension,
+                &format!(
+                    "below half the axial stiffness EA = E pi d^2 / 4 = {} N",
+                    schema::num(ea)
+                ),
+            ));
+        }
         Ok(())
     }
 
@@ -395,24 +395,6 @@ impl TrolleyWire {
 }
 
 /// Checks the span layout shared by every line preset (`wire.span_length`, `wire.n_spans`).
-pub(crate) fn check_spans(span_length: f64, n_spans: usize) -> Result<()> {
-    // At least 1 m (real spans: 30-80 m; 1e-300 m gave a NaN residual).
-    check(
-        "span_length",
-        span_length,
-        span_length >= 1.0,
-        "a finite number >= 1 m",
-    )?;
-    if n_spans == 0 || n_spans > 1000 {
-        return Err(AncfError::invalid(
-            "wire.n_spans",
-            n_spans,
-            "an integer in [1, 1000]",
-        ));
-    }
-    Ok(())
-}
-
 /// x of the supports of `n_spans` equal spans from x = 0, both ends included, m.
 pub(crate) fn span_supports(span_length: f64, n_spans: usize) -> Vec<f64> {
     (0..=n_spans).map(|i| i as f64 * span_length).collect()

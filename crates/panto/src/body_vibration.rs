@@ -92,6 +92,7 @@
 
 use crate::error::PantoError;
 use crate::rng::Rng;
+use ancf::schema::{self, Field};
 use serde::Serialize;
 
 /// Knot limit for `random_sine` (`duration / hold_time`), to bound memory.
@@ -117,6 +118,15 @@ fn default_psd_df() -> f64 {
 }
 fn default_seed() -> u64 {
     1
+}
+fn default_amplitude() -> f64 {
+    0.003
+}
+fn default_psd_frequencies() -> Vec<f64> {
+    PAPER2013_PSD_FREQUENCIES.to_vec()
+}
+fn default_psd_values() -> Vec<f64> {
+    PAPER2013_PSD_VALUES.to_vec()
 }
 
 /// Largest number of points of a `psd` table.
@@ -157,10 +167,13 @@ pub enum BodyVibrationSpec {
     /// A random process with a given one-sided PSD (module docs, "The PSD kind").
     Psd {
         /// Table frequencies in Hz: 2 to [`MAX_PSD_POINTS`] values, finite, `> 0`,
-        /// strictly increasing.
+        /// strictly increasing; default the `paper2013` table.
+        #[serde(default = "default_psd_frequencies")]
         frequencies: Vec<f64>,
         /// One-sided PSD at each frequency, finite and `>= 0`: (m/s²)²/Hz for
-        /// `quantity = "acceleration"`, m²/Hz for `"displacement"`.
+        /// `quantity = "acceleration"`, m²/Hz for `"displacement"`; default the
+        /// `paper2013` table.
+        #[serde(default = "default_psd_values")]
         psd: Vec<f64>,
         /// The quantity of the table, default acceleration.
         #[serde(default)]
@@ -182,7 +195,8 @@ pub enum BodyVibrationSpec {
     /// **Stress input**: constant-amplitude sine with a randomly wandering frequency
     /// (module docs). Not a realistic car-body motion.
     RandomSine {
-        /// Amplitude in m, finite and `>= 0`.
+        /// Amplitude in m, finite and `>= 0`, default 3 mm.
+        #[serde(default = "default_amplitude")]
         amplitude: f64,
         /// Lowest instantaneous frequency in Hz, `> 0`, default 0.5.
         #[serde(default = "default_f_min")]
@@ -190,7 +204,8 @@ pub enum BodyVibrationSpec {
         /// Highest instantaneous frequency in Hz, `>= f_min`, default 16.
         #[serde(default = "default_f_max")]
         f_max: f64,
-        /// Seed of the random stream.
+        /// Seed of the random stream, default 1.
+        #[serde(default = "default_seed")]
         seed: u64,
         /// Interval between frequency knots in s, `> 0`, default 0.2.
         #[serde(default = "default_hold_time")]
@@ -238,7 +253,114 @@ pub const PAPER2013_PSD_VALUES: [f64; PAPER2013_PSD_LEN] = [
 /// Points of the `paper2013` PSD table.
 pub const PAPER2013_PSD_LEN: usize = 40;
 
+/// The kinds of `[body_vibration]`, in the order of [`BodyVibrationSpec`].
+pub const BODY_VIBRATION_KINDS: &[&str] =
+    &["none", "psd", "random_sine", "displacement", "acceleration"];
+
+const PSD_FIELDS: &[Field] = &[
+    Field::floats(
+        "frequencies",
+        2,
+        "Hz",
+        "PSD table frequencies, strictly increasing, at most 10000 points",
+    )
+    .positive(),
+    Field::floats(
+        "psd",
+        2,
+        "(m/s^2)^2/Hz or m^2/Hz",
+        "one-sided PSD at each frequency (log-log interpolated, zero outside the table)",
+    )
+    .non_negative(),
+    Field::choice(
+        "quantity",
+        &["acceleration", "displacement"],
+        "what the PSD table describes",
+    ),
+    Field::float("f_min", "Hz", "lower band limit").positive(),
+    Field::float(
+        "f_max",
+        "Hz",
+        "upper band limit (the paper: below 16 Hz), above f_min",
+    )
+    .positive()
+    .max(MAX_PSD_FREQUENCY),
+    Field::float(
+        "df",
+        "Hz",
+        "frequency bin width, one random-phase line each (at most 20000 lines)",
+    )
+    .positive(),
+    Field::int("seed", "random seed (reproducible)").min(0.0),
+];
+
+const RANDOM_SINE_FIELDS: &[Field] = &[
+    Field::float(
+        "amplitude",
+        "m",
+        "constant displacement amplitude (stress input: ~30 m/s^2 at 16 Hz)",
+    )
+    .non_negative(),
+    Field::float("f_min", "Hz", "lowest random frequency").positive(),
+    Field::float("f_max", "Hz", "highest random frequency (>= f_min)").positive(),
+    Field::int("seed", "random seed (reproducible)").min(0.0),
+    Field::float(
+        "hold_time",
+        "s",
+        "time for which each random frequency is held",
+    )
+    .positive(),
+];
+
+const TIMES: Field = Field::floats("times", 2, "s", "sample times, strictly increasing").required();
+
+const DISPLACEMENT_FIELDS: &[Field] = &[
+    TIMES,
+    Field::floats("values", 2, "m", "roof displacement").required(),
+];
+
+const ACCELERATION_FIELDS: &[Field] = &[
+    TIMES,
+    Field::floats("values", 2, "m/s^2", "roof acceleration").required(),
+    Field::float(
+        "highpass_hz",
+        "Hz",
+        "high-pass corner applied after each integration (below Nyquist)",
+    )
+    .positive(),
+];
+
 impl BodyVibrationSpec {
+    /// The fields of the `[body_vibration]` section of `kind` (besides `kind`): range, unit
+    /// and meaning (defaults: the serde defaults); `None` for an unknown kind.
+    pub fn schema(kind: &str) -> Option<&'static [Field]> {
+        match kind {
+            "none" => Some(&[]),
+            "psd" => Some(PSD_FIELDS),
+            "random_sine" => Some(RANDOM_SINE_FIELDS),
+            "displacement" => Some(DISPLACEMENT_FIELDS),
+            "acceleration" => Some(ACCELERATION_FIELDS),
+            _ => None,
+        }
+    }
+
+    /// The `kind` tag.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            BodyVibrationSpec::None => "none",
+            BodyVibrationSpec::Psd { .. } => "psd",
+            BodyVibrationSpec::RandomSine { .. } => "random_sine",
+            BodyVibrationSpec::Displacement { .. } => "displacement",
+            BodyVibrationSpec::Acceleration { .. } => "acceleration",
+        }
+    }
+
+    /// Checks the fields' ranges ([`Self::schema`]); errors name `body_vibration.<field>`.
+    pub fn check_fields(&self) -> Result<(), PantoError> {
+        let fields = Self::schema(self.kind()).unwrap_or(&[]);
+        Ok(schema::check_typed("body_vibration", self, fields)?)
+    }
+
     /// The body vibration of the `paper2013` scenario: the roof-acceleration PSD of a car
     /// body of a high-speed train at 300 km/h on track with the German high-speed
     /// low-interference irregularity spectrum ([`PAPER2013_PSD_VALUES`],
@@ -369,9 +491,10 @@ impl PsdLines {
                 "kind = \"psd\"",
             ));
         };
+        spec.check_fields()?;
         let (f_min, f_max, df) = (*f_min, *f_max, *df);
         let n_pts = frequencies.len();
-        if !(2..=MAX_PSD_POINTS).contains(&n_pts) {
+        if n_pts > MAX_PSD_POINTS {
             return Err(PantoError::invalid(
                 "body_vibration.frequencies",
                 format!("{n_pts} points"),
@@ -386,13 +509,6 @@ impl PsdLines {
             ));
         }
         for (i, &f) in frequencies.iter().enumerate() {
-            if !(f.is_finite() && f > 0.0) {
-                return Err(PantoError::invalid(
-                    &format!("body_vibration.frequencies[{i}]"),
-                    f,
-                    "a finite frequency > 0 Hz",
-                ));
-            }
             if i > 0 && f <= frequencies[i - 1] {
                 return Err(PantoError::invalid(
                     &format!("body_vibration.frequencies[{i}]"),
@@ -404,23 +520,7 @@ impl PsdLines {
                 ));
             }
         }
-        for (i, &v) in psd.iter().enumerate() {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(PantoError::invalid(
-                    &format!("body_vibration.psd[{i}]"),
-                    v,
-                    "a finite spectral density >= 0",
-                ));
-            }
-        }
-        if !(f_min.is_finite() && f_min > 0.0) {
-            return Err(PantoError::invalid(
-                "body_vibration.f_min",
-                f_min,
-                "a finite frequency > 0 Hz",
-            ));
-        }
-        if !(f_max.is_finite() && f_max > f_min && f_max <= MAX_PSD_FREQUENCY) {
+        if f_max <= f_min {
             return Err(PantoError::invalid(
                 "body_vibration.f_max",
                 f_max,
@@ -936,6 +1036,7 @@ impl BodyExcitation {
     /// Errors name the offending field as `body_vibration.<field>`.
     pub fn new(spec: &BodyVibrationSpec, duration: f64) -> Result<Self, PantoError> {
         check_finite_nonneg("duration", duration, "a finite duration >= 0 s")?;
+        spec.check_fields()?;
         let kind = match spec {
             BodyVibrationSpec::None => Kind::None,
             BodyVibrationSpec::Psd { .. } => Kind::Psd(Box::new(PsdSignal::new(spec, duration)?)),
@@ -947,30 +1048,11 @@ impl BodyExcitation {
                 hold_time,
             } => {
                 let (amplitude, f_min, f_max, hold) = (*amplitude, *f_min, *f_max, *hold_time);
-                check_finite_nonneg(
-                    "body_vibration.amplitude",
-                    amplitude,
-                    "a finite amplitude >= 0 m",
-                )?;
-                if !(f_min.is_finite() && f_min > 0.0) {
-                    return Err(PantoError::invalid(
-                        "body_vibration.f_min",
-                        f_min,
-                        "a finite frequency > 0 Hz",
-                    ));
-                }
-                if !(f_max.is_finite() && f_max >= f_min) {
+                if f_max < f_min {
                     return Err(PantoError::invalid(
                         "body_vibration.f_max",
                         f_max,
                         &format!("a finite frequency >= f_min = {f_min} Hz"),
-                    ));
-                }
-                if !(hold.is_finite() && hold > 0.0) {
-                    return Err(PantoError::invalid(
-                        "body_vibration.hold_time",
-                        hold,
-                        "a finite interval > 0 s",
                     ));
                 }
                 let n_seg_f = (duration / hold).ceil().max(1.0);

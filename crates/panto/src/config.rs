@@ -9,6 +9,8 @@ use crate::pantograph::PantographParams;
 use crate::resources::{
     ResourceEstimate, MAX_MAX_MEMORY, MAX_PANTOGRAPHS, MIN_MAX_MEMORY, MIN_PANTOGRAPH_SPACING,
 };
+use ancf::dynamics::fields;
+use ancf::schema::{self, Field};
 use ancf::{CatenaryParams, DynamicSettings, TrolleyWireParams};
 use serde::{Deserialize, Serialize};
 
@@ -20,6 +22,9 @@ pub const MAX_CONTACT_DAMPING: f64 = 1e4;
 /// line, N. Real static forces are 40-300 N (EN 50367); 0.1 N and 1e4 N were run at 300 km/h
 /// and 1000 km/h; with 0 N there is no static contact (a zero pivot) and 1e5 N diverged.
 pub const NET_UPLIFT: (f64, f64) = (0.1, 1e4);
+
+/// Largest number of time steps of one run.
+pub const MAX_STEPS: f64 = 5.0e7;
 
 /// The contact line the pantograph runs on.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -62,6 +67,63 @@ pub struct RigidProfile {
     pub length: f64,
 }
 
+/// The kinds of `[wire]`, in the order of [`WireConfig`].
+pub const WIRE_KINDS: &[&str] = &["trolley", "catenary", "rigid", "free"];
+
+impl FreeTrack {
+    /// The fields of `[wire]` of kind `free`.
+    pub const SCHEMA: &'static [Field] = &[Field::float(
+        "length",
+        "m",
+        "nominal length of the track (bounds x_start and x_end)",
+    )
+    .positive()];
+}
+
+impl RigidProfile {
+    /// The fields of `[wire]` of kind `rigid`.
+    pub const SCHEMA: &'static [Field] = &[
+        Field::float(
+            "amplitude",
+            "m",
+            "height amplitude of the rigid track (0: flat)",
+        )
+        .non_negative(),
+        Field::float("wavelength", "m", "wavelength of the height profile").positive(),
+        Field::float("length", "m", "length of the track").positive(),
+    ];
+}
+
+impl WireConfig {
+    /// The fields of `[wire]` of `kind` (besides `kind`); `None` for an unknown kind.
+    pub fn schema(kind: &str) -> Option<&'static [Field]> {
+        match kind {
+            "trolley" => Some(TrolleyWireParams::SCHEMA),
+            "catenary" => Some(CatenaryParams::SCHEMA),
+            "rigid" => Some(RigidProfile::SCHEMA),
+            "free" => Some(FreeTrack::SCHEMA),
+            _ => None,
+        }
+    }
+
+    /// The `kind` tag.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            WireConfig::Trolley(_) => "trolley",
+            WireConfig::Catenary(_) => "catenary",
+            WireConfig::Rigid(_) => "rigid",
+            WireConfig::Free(_) => "free",
+        }
+    }
+}
+
+impl Default for WireConfig {
+    /// The paper's contact wire on holders.
+    fn default() -> Self {
+        WireConfig::Trolley(TrolleyWireParams::default())
+    }
+}
+
 fn default_wavelength() -> f64 {
     10.0
 }
@@ -91,6 +153,23 @@ pub struct ContactParams {
     pub stiffness: f64,
     /// Contact damping c_c, N·s/m (≥ 0).
     pub damping: f64,
+}
+
+impl ContactParams {
+    /// The fields of `[contact]`. Real strip-wire contact stiffnesses are 1e4-2e5 N/m and
+    /// dampings 0-300 N s/m. Below 1e3 N/m the 54 N static force needs over 5 cm of
+    /// penetration (1e-300 N/m: an overflowing penetration and a zero pivot); above 1e10
+    /// N/m (1e300 tried) the contact row swamps the pantograph's own springs in the static
+    /// iteration matrix. Above 1e4 N s/m (1e6 tried) the damping of the moving contact
+    /// point alone is thousands of newtons and the static solve diverged.
+    pub const SCHEMA: &'static [Field] = &[
+        Field::float("stiffness", "N/m", "contact spring k_c (Table 2)")
+            .min(CONTACT_STIFFNESS.0)
+            .max(CONTACT_STIFFNESS.1),
+        Field::float("damping", "N s/m", "contact damper c_c (Table 2)")
+            .min(0.0)
+            .max(MAX_CONTACT_DAMPING),
+    ];
 }
 
 impl Default for ContactParams {
@@ -152,6 +231,36 @@ impl Default for SolverConfig {
 }
 
 impl SolverConfig {
+    /// The fields of `[solver]` (the integrator's from [`ancf::dynamics::fields`]).
+    pub const SCHEMA: &'static [Field] = &[
+        fields::DT,
+        fields::RHO_INF,
+        fields::TOLERANCE,
+        fields::MAX_ITERATIONS,
+        fields::MODIFIED_NEWTON,
+        fields::INCREMENT_TOLERANCE,
+        Field::bool(
+            "linearized",
+            "linearized mode: wire linearized about its static state, droppers exact \
+             (docs/linearized.md)",
+        ),
+        Field::int(
+            "max_active_set_passes",
+            "linearized mode: active-set passes per step; a step still switching after \
+             them is accepted, counted in stats['unsettled_steps'] and warned about",
+        )
+        .min(1.0)
+        .max(1000.0),
+        Field::float(
+            "max_memory",
+            "bytes",
+            "memory limit: a case whose estimated peak memory (mesh, matrices, output) \
+             exceeds it is refused before the run",
+        )
+        .min(MIN_MAX_MEMORY)
+        .max(MAX_MAX_MEMORY),
+    ];
+
     /// As integrator settings.
     pub fn settings(&self) -> DynamicSettings {
         DynamicSettings {
@@ -174,6 +283,12 @@ pub struct OutputConfig {
     pub interval: f64,
 }
 
+impl OutputConfig {
+    /// The fields of `[output]`.
+    pub const SCHEMA: &'static [Field] =
+        &[Field::float("interval", "s", "output sampling interval (>= solver.dt)").positive()];
+}
+
 impl Default for OutputConfig {
     fn default() -> Self {
         Self { interval: 1e-3 }
@@ -185,6 +300,7 @@ impl Default for OutputConfig {
 #[serde(deny_unknown_fields)]
 pub struct CaseConfig {
     /// Train speed, km/h (≥ 0; 0 = a stationary pantograph, which needs `duration`).
+    #[serde(default = "default_speed")]
     pub speed_kmh: f64,
     /// Initial contact-point position, m.
     #[serde(default)]
@@ -196,14 +312,16 @@ pub struct CaseConfig {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub duration: Option<f64>,
     /// The line.
+    #[serde(default)]
     pub wire: WireConfig,
     /// The pantograph.
+    #[serde(default)]
     pub pantograph: PantographParams,
     /// The contact law.
     #[serde(default)]
     pub contact: ContactParams,
-    /// Car-body vertical vibration.
-    #[serde(default)]
+    /// Car-body vertical vibration (default: the realistic PSD input of `paper2013`).
+    #[serde(default = "BodyVibrationSpec::paper2013")]
     pub body_vibration: BodyVibrationSpec,
     /// Active control.
     #[serde(default)]
@@ -218,6 +336,56 @@ pub struct CaseConfig {
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub trailing: Vec<TrailingPantograph>,
 }
+
+fn default_speed() -> f64 {
+    300.0
+}
+
+/// The top-level fields of a case (the sections are described by their own types).
+pub const TOP_SCHEMA: &[Field] = &[
+    Field::float(
+        "speed_kmh",
+        "km/h",
+        "train speed; 0 is a stationary run (needs duration)",
+    )
+    .min(0.0)
+    .max(1000.0),
+    Field::float(
+        "x_start",
+        "m",
+        "start position of the contact point along the line",
+    )
+    .non_negative(),
+    Field::float(
+        "x_end",
+        "m",
+        "end position of the contact point; default: end of the line",
+    )
+    .positive()
+    .optional(),
+    Field::float(
+        "duration",
+        "s",
+        "simulated time; required when speed_kmh = 0",
+    )
+    .positive()
+    .max(3600.0)
+    .optional(),
+];
+
+/// The presets shipped with pantors: name and TOML text. The files are the Python package's
+/// (`python/pantors/presets`), embedded here so that the core's tests and its Python layer
+/// load the same text.
+pub const PRESETS: &[(&str, &str)] = &[
+    (
+        "paper2013",
+        include_str!("../../../python/pantors/presets/paper2013.toml"),
+    ),
+    (
+        "en50318",
+        include_str!("../../../python/pantors/presets/en50318.toml"),
+    ),
+];
 
 /// A further pantograph of the train, `distance` behind the first; each field left out takes
 /// the first pantograph's value (its body vibration takes the first one's with another seed
@@ -239,15 +407,44 @@ pub struct TrailingPantograph {
     pub body_vibration: Option<BodyVibrationSpec>,
 }
 
-impl CaseConfig {
-    /// The paper's case (Tables 1 and 2) at `speed_kmh`, with the documented defaults: the
-    /// `paper2013` scenario (`python/pantors/presets/paper2013.toml`), body vibration
-    /// included ([`BodyVibrationSpec::paper2013`], the realistic PSD input).
-    pub fn paper2013(speed_kmh: f64) -> Self {
+impl Default for CaseConfig {
+    /// The schema defaults: every field at its default, which is the paper's case at
+    /// 300 km/h (the `paper2013` preset; a test checks that the two agree).
+    fn default() -> Self {
         Self {
+            speed_kmh: default_speed(),
             body_vibration: BodyVibrationSpec::paper2013(),
-            ..Self::paper2013_body_at_rest(speed_kmh)
+            ..Self::paper2013_body_at_rest(default_speed())
         }
+    }
+}
+
+impl CaseConfig {
+    /// A preset by name ([`PRESETS`]), parsed from its TOML text.
+    pub fn preset(name: &str) -> Result<Self, PantoError> {
+        let names: Vec<&str> = PRESETS.iter().map(|p| p.0).collect();
+        let text = PRESETS
+            .iter()
+            .find(|p| p.0 == name)
+            .map(|p| p.1)
+            .ok_or_else(|| {
+                PantoError::invalid("scenario", name, &format!("one of {}", names.join(", ")))
+            })?;
+        Self::from_toml(text)
+    }
+
+    /// Parses TOML (the scenario format; unknown fields are errors).
+    pub fn from_toml(text: &str) -> Result<Self, PantoError> {
+        toml::from_str(text).map_err(|e| PantoError::invalid("config", e, "valid scenario TOML"))
+    }
+
+    /// The paper's case (Tables 1 and 2) at `speed_kmh`: the `paper2013` preset
+    /// (`python/pantors/presets/paper2013.toml`, body vibration included: the realistic PSD
+    /// input), which is also the schema default ([`Default`]; the fallback should the
+    /// embedded preset not parse, which a test excludes).
+    pub fn paper2013(speed_kmh: f64) -> Self {
+        let base = Self::preset("paper2013").unwrap_or_default();
+        Self { speed_kmh, ..base }
     }
 
     /// The paper's line and pantograph at `speed_kmh` with the car body at rest
@@ -308,53 +505,17 @@ impl CaseConfig {
         }
     }
 
-    /// Checks every field.
+    /// Checks every field: the ranges of the schema, then the rules between fields.
     pub fn validate(&self) -> Result<(), PantoError> {
-        if !(self.speed_kmh.is_finite() && self.speed_kmh >= 0.0 && self.speed_kmh <= 1000.0) {
-            return Err(PantoError::invalid(
-                "speed_kmh",
-                self.speed_kmh,
-                "in [0, 1000] km/h",
-            ));
-        }
+        schema::check_typed("", self, TOP_SCHEMA)?;
         let len = self.line_length();
         match &self.wire {
             WireConfig::Trolley(w) => w.validate()?,
             WireConfig::Catenary(c) => c.validate()?,
-            WireConfig::Rigid(r) => {
-                if !(r.amplitude.is_finite() && r.amplitude >= 0.0) {
-                    return Err(PantoError::invalid(
-                        "wire.amplitude",
-                        r.amplitude,
-                        "a finite number >= 0",
-                    ));
-                }
-                if !(r.wavelength.is_finite() && r.wavelength > 0.0) {
-                    return Err(PantoError::invalid(
-                        "wire.wavelength",
-                        r.wavelength,
-                        "a finite number > 0",
-                    ));
-                }
-                if !(r.length.is_finite() && r.length > 0.0) {
-                    return Err(PantoError::invalid(
-                        "wire.length",
-                        r.length,
-                        "a finite number > 0",
-                    ));
-                }
-            }
-            WireConfig::Free(f) => {
-                if !(f.length.is_finite() && f.length > 0.0) {
-                    return Err(PantoError::invalid(
-                        "wire.length",
-                        f.length,
-                        "a finite number > 0",
-                    ));
-                }
-            }
+            WireConfig::Rigid(r) => schema::check_typed("wire", r, RigidProfile::SCHEMA)?,
+            WireConfig::Free(f) => schema::check_typed("wire", f, FreeTrack::SCHEMA)?,
         }
-        if !(self.x_start.is_finite() && self.x_start >= 0.0 && self.x_start < len) {
+        if self.x_start >= len {
             return Err(PantoError::invalid(
                 "x_start",
                 self.x_start,
@@ -362,7 +523,7 @@ impl CaseConfig {
             ));
         }
         if let Some(xe) = self.x_end {
-            if !(xe.is_finite() && xe > self.x_start && xe <= len) {
+            if !(xe > self.x_start && xe <= len) {
                 return Err(PantoError::invalid(
                     "x_end",
                     xe,
@@ -371,9 +532,6 @@ impl CaseConfig {
             }
         }
         match self.duration {
-            Some(d) if !(d.is_finite() && d > 0.0 && d <= 3600.0) => {
-                return Err(PantoError::invalid("duration", d, "in (0, 3600] s"));
-            }
             None if self.speed_kmh == 0.0 => {
                 return Err(PantoError::invalid(
                     "duration",
@@ -464,33 +622,7 @@ impl CaseConfig {
             }
             prev = (d, Some(i));
         }
-        // Contact law ranges. Real strip-wire contact stiffnesses are 1e4-2e5 N/m and
-        // dampings 0-300 N s/m. Below 1e3 N/m the 54 N static force needs over 5 cm of
-        // penetration (1e-300 N/m: an overflowing penetration and a zero pivot); above 1e10
-        // N/m (1e300 tried) the contact row swamps the pantograph's own springs in the
-        // static iteration matrix. Above 1e4 N s/m (1e6 tried) the damping of the moving
-        // contact point alone is thousands of newtons and the static solve diverged.
-        if !(self.contact.stiffness.is_finite()
-            && (CONTACT_STIFFNESS.0..=CONTACT_STIFFNESS.1).contains(&self.contact.stiffness))
-        {
-            return Err(PantoError::invalid(
-                "contact.stiffness",
-                self.contact.stiffness,
-                &format!(
-                    "in [{:e}, {:e}] N/m",
-                    CONTACT_STIFFNESS.0, CONTACT_STIFFNESS.1
-                ),
-            ));
-        }
-        if !(self.contact.damping.is_finite()
-            && (0.0..=MAX_CONTACT_DAMPING).contains(&self.contact.damping))
-        {
-            return Err(PantoError::invalid(
-                "contact.damping",
-                self.contact.damping,
-                &format!("in [0, {MAX_CONTACT_DAMPING:e}] N s/m"),
-            ));
-        }
+        schema::check_typed("contact", &self.contact, ContactParams::SCHEMA)?;
         // The pantographs must press on the line: static force plus aerodynamic uplift at
         // the speed (a net downward force has no static state in contact: a zero pivot).
         if !matches!(self.wire, WireConfig::Free(_)) {
@@ -520,24 +652,13 @@ impl CaseConfig {
                 }
             }
         }
-        self.solver.settings().validate()?;
-        if !(1..=1000).contains(&self.solver.max_active_set_passes) {
-            return Err(PantoError::invalid(
-                "solver.max_active_set_passes",
-                self.solver.max_active_set_passes,
-                "an integer in [1, 1000]",
-            ));
-        }
+        schema::check_typed("solver", &self.solver, SolverConfig::SCHEMA)?;
+        schema::check_typed("output", &self.output, OutputConfig::SCHEMA)?;
+        self.body_vibration.check_fields()?;
+        self.control.check_fields()?;
         let mm = self.solver.max_memory;
-        if !(mm.is_finite() && (MIN_MAX_MEMORY..=MAX_MAX_MEMORY).contains(&mm)) {
-            return Err(PantoError::invalid(
-                "solver.max_memory",
-                mm,
-                &format!("in [{MIN_MAX_MEMORY:e}, {MAX_MAX_MEMORY:e}] bytes"),
-            ));
-        }
         let dt = self.solver.dt;
-        if !(self.output.interval.is_finite() && self.output.interval >= dt * (1.0 - 1e-9)) {
+        if self.output.interval < dt * (1.0 - 1e-9) {
             return Err(PantoError::invalid(
                 "output.interval",
                 self.output.interval,
@@ -545,11 +666,11 @@ impl CaseConfig {
             ));
         }
         let steps = self.simulated_duration() / dt;
-        if steps > 5.0e7 {
+        if steps > MAX_STEPS {
             return Err(PantoError::invalid(
                 "solver.dt",
                 dt,
-                &format!("a step giving at most 5e7 steps (this case needs {steps:.3e})"),
+                &format!("a step giving at most {MAX_STEPS:e} steps (this case needs {steps:.3e})"),
             ));
         }
         if self.solver.linearized && self.simulated_duration() < dt * (1.0 - 1e-9) {
@@ -571,4 +692,96 @@ impl CaseConfig {
     pub fn resource_estimate(&self) -> ResourceEstimate {
         ResourceEstimate::of(self)
     }
+}
+
+/// The default of each field of a tagged section's `kind`: the type deserialized from
+/// `{"kind": kind}` (with empty lists for the required fields) and serialized again, so that
+/// the defaults are the serde defaults and nothing else.
+fn kind_defaults<T: serde::de::DeserializeOwned + Serialize>(
+    kind: &str,
+    fields: &[Field],
+) -> Result<serde_json::Value, PantoError> {
+    let mut m = serde_json::Map::new();
+    m.insert("kind".into(), serde_json::json!(kind));
+    for f in fields {
+        if f.presence == schema::Presence::Required {
+            m.insert(f.name.into(), serde_json::json!([]));
+        }
+    }
+    let t: T = serde_json::from_value(serde_json::Value::Object(m))
+        .map_err(|e| PantoError::internal(format!("schema defaults of kind {kind}: {e}")))?;
+    serde_json::to_value(t).map_err(|e| PantoError::internal(format!("schema of {kind}: {e}")))
+}
+
+fn tagged<T: serde::de::DeserializeOwned + Serialize>(
+    default_kind: &str,
+    kinds: &[&str],
+    schema_of: fn(&str) -> Option<&'static [Field]>,
+) -> Result<serde_json::Value, PantoError> {
+    let mut out = serde_json::Map::new();
+    for &k in kinds {
+        let fields = schema_of(k).unwrap_or(&[]);
+        let d = kind_defaults::<T>(k, fields)?;
+        out.insert(k.into(), schema::describe(fields, &d));
+    }
+    Ok(serde_json::json!({"tagged": true, "default_kind": default_kind, "kinds": out}))
+}
+
+fn plain<T: Default + Serialize>(fields: &[Field]) -> Result<serde_json::Value, PantoError> {
+    let d = serde_json::to_value(T::default())
+        .map_err(|e| PantoError::internal(format!("schema defaults: {e}")))?;
+    Ok(serde_json::json!({"tagged": false, "fields": schema::describe(fields, &d)}))
+}
+
+/// The whole configuration schema as JSON: the top-level fields, each section in the
+/// order of a resolved configuration (plain: `fields`; tagged: `default_kind` and the
+/// `fields` of each kind), every field with its kind, default, range, unit and doc
+/// ([`ancf::schema::describe`]), and the limits of the rules between fields. The Python
+/// layer builds its validation and documentation from this.
+pub fn schema_json() -> Result<String, PantoError> {
+    use crate::body_vibration as bv;
+    let case = serde_json::to_value(CaseConfig::default())
+        .map_err(|e| PantoError::internal(format!("schema defaults: {e}")))?;
+    let kind_of =
+        |section: &str| -> String { case[section]["kind"].as_str().unwrap_or("none").to_string() };
+    let sections = serde_json::json!({
+        "wire": tagged::<WireConfig>(&kind_of("wire"), WIRE_KINDS, WireConfig::schema)?,
+        "pantograph": plain::<PantographParams>(PantographParams::SCHEMA)?,
+        "contact": plain::<ContactParams>(ContactParams::SCHEMA)?,
+        "body_vibration": tagged::<BodyVibrationSpec>(
+            &kind_of("body_vibration"),
+            bv::BODY_VIBRATION_KINDS,
+            BodyVibrationSpec::schema,
+        )?,
+        "control": tagged::<ControlSpec>(
+            &kind_of("control"),
+            crate::controller::CONTROL_KINDS,
+            ControlSpec::schema,
+        )?,
+        "solver": plain::<SolverConfig>(SolverConfig::SCHEMA)?,
+        "output": plain::<OutputConfig>(OutputConfig::SCHEMA)?,
+    });
+    let doc = serde_json::json!({
+        "top": schema::describe(TOP_SCHEMA, &case),
+        "sections": sections,
+        "order": ["wire", "pantograph", "contact", "body_vibration", "control", "solver", "output"],
+        "controller_inputs": crate::controller::CONTROLLER_INPUTS,
+        "presets": PRESETS.iter().map(|p| p.0).collect::<Vec<_>>(),
+        "limits": {
+            "MAX_PSD_POINTS": bv::MAX_PSD_POINTS,
+            "MAX_PSD_LINES": bv::MAX_PSD_LINES,
+            "MAX_PSD_SAMPLES": bv::MAX_PSD_SAMPLES,
+            "MAX_PSD_WORK": bv::MAX_PSD_WORK,
+            "MAX_PSD_FREQUENCY": bv::MAX_PSD_FREQUENCY,
+            "MAX_KNOTS": bv::MAX_KNOTS,
+            "MAX_CONTROLLER_ORDER": crate::controller::MAX_CONTROLLER_ORDER,
+            "MAX_MASSES": crate::pantograph::MAX_MASSES,
+            "MAX_STEPS": MAX_STEPS,
+            "MAX_PANTOGRAPHS": MAX_PANTOGRAPHS,
+            "MIN_PANTOGRAPH_SPACING": MIN_PANTOGRAPH_SPACING,
+            "NET_UPLIFT": [NET_UPLIFT.0, NET_UPLIFT.1],
+            "MAX_TABLE_ROWS": ancf::irregularity::MAX_TABLE_ROWS,
+        },
+    });
+    Ok(doc.to_string())
 }

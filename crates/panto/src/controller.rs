@@ -64,15 +64,17 @@ use crate::body_vibration::BodyState;
 use crate::error::PantoError;
 use crate::pantograph::PantographParams;
 use crate::transfer::strip_leading_zeros;
+use ancf::schema::{self, Field};
 
 /// Largest state dimension accepted for a linear controller.
 pub const MAX_CONTROLLER_ORDER: usize = 32;
 
 /// Which measured signal feeds a linear controller.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum MeasuredSignal {
-    /// Car-body displacement `y_B`, m.
+    /// Car-body displacement `y_B`, m (the default).
+    #[default]
     BodyDisplacement,
     /// Car-body velocity `ẏ_B`, m/s.
     BodyVelocity,
@@ -130,7 +132,8 @@ pub enum ControlSpec {
         num: Vec<f64>,
         /// Denominator, highest power first (finite, not all zero).
         den: Vec<f64>,
-        /// The measured signal.
+        /// The measured signal (default the body displacement).
+        #[serde(default)]
         input: MeasuredSignal,
         /// Optional actuator bandwidth in Hz.
         #[serde(default)]
@@ -147,9 +150,11 @@ pub enum ControlSpec {
         b: Vec<f64>,
         /// `C`, n entries.
         c: Vec<f64>,
-        /// `D`.
+        /// `D` (default 0).
+        #[serde(default)]
         d: f64,
-        /// The measured signal.
+        /// The measured signal (default the body displacement).
+        #[serde(default)]
         input: MeasuredSignal,
         /// Optional actuator bandwidth in Hz.
         #[serde(default)]
@@ -158,6 +163,82 @@ pub enum ControlSpec {
         #[serde(default)]
         saturation: Option<f64>,
     },
+}
+
+/// The kinds of `[control]`, in the order of [`ControlSpec`].
+pub const CONTROL_KINDS: &[&str] = &["none", "vc", "transfer_function", "state_space"];
+
+/// Signals a linear controller can measure (the values of `control.input`).
+pub const CONTROLLER_INPUTS: &[&str] = &[
+    "body_displacement",
+    "body_velocity",
+    "body_acceleration",
+    "contact_force",
+    "strip_displacement",
+];
+
+const BANDWIDTH: Field = Field::float(
+    "actuator_bandwidth_hz",
+    "Hz",
+    "first-order actuator lag cut-off, below Nyquist 1/(2 dt); absent: ideal actuator",
+)
+.positive()
+.optional();
+const SATURATION: Field = Field::float(
+    "saturation",
+    "N",
+    "symmetric limit of the control force; absent: none",
+)
+.positive()
+.optional();
+const INPUT: Field = Field::choice("input", CONTROLLER_INPUTS, "the measured signal");
+
+const VC_FIELDS: &[Field] = &[BANDWIDTH, SATURATION];
+const TF_FIELDS: &[Field] = &[
+    Field::floats("num", 1, "", "numerator, descending powers of s").required(),
+    Field::floats("den", 1, "", "denominator, descending powers of s").required(),
+    INPUT,
+    BANDWIDTH,
+    SATURATION,
+];
+const SS_FIELDS: &[Field] = &[
+    Field::matrix("a", "", "n x n state matrix A (n may be 0), by rows").required(),
+    Field::floats("b", 0, "", "input vector B, n entries").required(),
+    Field::floats("c", 0, "", "output vector C, n entries").required(),
+    Field::float("d", "", "feed-through D"),
+    INPUT,
+    BANDWIDTH,
+    SATURATION,
+];
+
+impl ControlSpec {
+    /// The fields of the `[control]` section of `kind` (besides `kind`): range, unit and
+    /// meaning (defaults: the serde defaults); `None` for an unknown kind.
+    pub fn schema(kind: &str) -> Option<&'static [Field]> {
+        match kind {
+            "none" => Some(&[]),
+            "vc" => Some(VC_FIELDS),
+            "transfer_function" => Some(TF_FIELDS),
+            "state_space" => Some(SS_FIELDS),
+            _ => None,
+        }
+    }
+
+    /// The `kind` tag.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            ControlSpec::None => "none",
+            ControlSpec::Vc { .. } => "vc",
+            ControlSpec::TransferFunction { .. } => "transfer_function",
+            ControlSpec::StateSpace { .. } => "state_space",
+        }
+    }
+
+    /// Checks the fields' ranges ([`Self::schema`]); errors name `control.<field>`.
+    pub fn check_fields(&self) -> Result<(), PantoError> {
+        let fields = Self::schema(self.kind()).unwrap_or(&[]);
+        Ok(schema::check_typed("control", self, fields)?)
+    }
 }
 
 /// Largest number of step lengths whose Tustin matrices a controller keeps (the run's step
@@ -399,13 +480,6 @@ pub struct Controller {
     saved_force: f64,
 }
 
-fn validate_option_positive(name: &str, v: Option<f64>, what: &str) -> Result<(), PantoError> {
-    match v {
-        Some(x) if !(x.is_finite() && x > 0.0) => Err(PantoError::invalid(name, x, what)),
-        _ => Ok(()),
-    }
-}
-
 fn validate_finite(name: &str, v: &[f64]) -> Result<(), PantoError> {
     for (i, &x) in v.iter().enumerate() {
         if !x.is_finite() {
@@ -488,6 +562,7 @@ impl Controller {
         if !(dt.is_finite() && dt > 0.0) {
             return Err(PantoError::invalid("dt", dt, "a finite time step > 0 s"));
         }
+        spec.check_fields()?;
         let (law, bandwidth, saturation) = match spec {
             ControlSpec::None => (Law::None, None, None),
             ControlSpec::Vc {
@@ -581,16 +656,6 @@ impl Controller {
                 )
             }
         };
-        validate_option_positive(
-            "control.saturation",
-            saturation,
-            "a finite force limit > 0 N",
-        )?;
-        validate_option_positive(
-            "control.actuator_bandwidth_hz",
-            bandwidth,
-            "a finite bandwidth > 0 Hz",
-        )?;
         if let Some(bw) = bandwidth {
             let nyquist = 0.5 / dt;
             if bw >= nyquist {

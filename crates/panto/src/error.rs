@@ -77,3 +77,13 @@ impl PantoError {
 
 /// Result alias of the crate's own modules.
 pub type PantoResult<T> = std::result::Result<T, PantoError>;
+
+impl From<ancf::schema::Violation> for PantoError {
+    fn from(v: ancf::schema::Violation) -> Self {
+        PantoError::InvalidParameter {
+            name: v.name,
+            value: v.value,
+            expected: v.expected,
+        }
+    }
+}

@@ -30,6 +30,7 @@
 use nalgebra::DMatrix;
 
 use crate::error::PantoError;
+use ancf::schema::{self, Field};
 
 /// Largest number of masses accepted by [`PantographParams::validate`].
 pub const MAX_MASSES: usize = 6;
@@ -55,7 +56,7 @@ pub const MAX_AERO: f64 = 0.1;
 /// - `static_force`: finite, `>= 0` (N);
 /// - `aero_coefficient`: in `[−MAX_AERO, MAX_AERO]` (N s²/m²).
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct PantographParams {
     /// Masses in kg; index 0 = contact strip (top, touches the wire), last = frame (bottom).
     pub masses: Vec<f64>,
@@ -68,8 +69,14 @@ pub struct PantographParams {
     pub static_force: f64,
     /// Optional aerodynamic uplift coefficient `c_a` in N/(m/s)²: the frame receives
     /// `c_a·v²` at train speed `v` (m/s). Default 0.
-    #[serde(default)]
     pub aero_coefficient: f64,
+}
+
+impl Default for PantographParams {
+    /// The paper's pantograph ([`PantographParams::paper2013`]).
+    fn default() -> Self {
+        Self::paper2013()
+    }
 }
 
 impl PantographParams {
@@ -103,17 +110,54 @@ impl PantographParams {
         }
     }
 
-    /// Checks every field against the ranges in the type's documentation. Errors name
-    /// the field as `pantograph.<field>[<index>]`.
+    /// The fields of the `[pantograph]` section: range, unit and meaning (defaults: the
+    /// paper's pantograph, [`Default`]).
+    pub const SCHEMA: &'static [Field] = &[
+        Field::floats(
+            "masses",
+            1,
+            "kg",
+            "chain of masses from the contact strip (first) to the frame (last)",
+        )
+        .min(MASS_RANGE.0)
+        .max(MASS_RANGE.1),
+        Field::floats(
+            "stiffnesses",
+            1,
+            "N/m",
+            "spring below each mass; the last connects the frame to the roof",
+        )
+        .positive()
+        .max(MAX_STIFFNESS),
+        Field::floats(
+            "dampings",
+            1,
+            "N s/m",
+            "damper below each mass; the last connects the frame to the roof",
+        )
+        .non_negative(),
+        Field::float("static_force", "N", "static uplift force on the frame").non_negative(),
+        Field::float(
+            "aero_coefficient",
+            "N/(m/s)^2",
+            "aerodynamic uplift = coefficient * v^2",
+        )
+        .min(-MAX_AERO)
+        .max(MAX_AERO),
+    ];
+
+    /// Checks every field (ranges from [`Self::SCHEMA`], then the lengths). Errors name
+    /// the field as `pantograph.<field>` or `pantograph.<field>[<index>]`.
     pub fn validate(&self) -> Result<(), PantoError> {
         let n = self.masses.len();
-        if n == 0 || n > MAX_MASSES {
+        if n > MAX_MASSES {
             return Err(PantoError::invalid(
                 "pantograph.masses",
                 format!("{n} entries"),
                 &format!("1 to {MAX_MASSES} masses"),
             ));
         }
+        schema::check_typed("pantograph", self, Self::SCHEMA)?;
         for (field, v) in [
             ("stiffnesses", &self.stiffnesses),
             ("dampings", &self.dampings),
@@ -125,47 +169,6 @@ impl PantographParams {
                     &format!("{n} entries, one per mass (the same length as `pantograph.masses`)"),
                 ));
             }
-        }
-        for (i, &m) in self.masses.iter().enumerate() {
-            if !(m.is_finite() && (MASS_RANGE.0..=MASS_RANGE.1).contains(&m)) {
-                return Err(PantoError::invalid(
-                    &format!("pantograph.masses[{i}]"),
-                    m,
-                    &format!("a mass in [{:e}, {:e}] kg", MASS_RANGE.0, MASS_RANGE.1),
-                ));
-            }
-        }
-        for (i, &k) in self.stiffnesses.iter().enumerate() {
-            if !(k.is_finite() && k > 0.0 && k <= MAX_STIFFNESS) {
-                return Err(PantoError::invalid(
-                    &format!("pantograph.stiffnesses[{i}]"),
-                    k,
-                    &format!("a stiffness in (0, {MAX_STIFFNESS:e}] N/m"),
-                ));
-            }
-        }
-        for (i, &c) in self.dampings.iter().enumerate() {
-            if !(c.is_finite() && c >= 0.0) {
-                return Err(PantoError::invalid(
-                    &format!("pantograph.dampings[{i}]"),
-                    c,
-                    "a finite damping coefficient >= 0 N s/m",
-                ));
-            }
-        }
-        if !(self.static_force.is_finite() && self.static_force >= 0.0) {
-            return Err(PantoError::invalid(
-                "pantograph.static_force",
-                self.static_force,
-                "a finite force >= 0 N",
-            ));
-        }
-        if !(self.aero_coefficient.is_finite() && self.aero_coefficient.abs() <= MAX_AERO) {
-            return Err(PantoError::invalid(
-                "pantograph.aero_coefficient",
-                self.aero_coefficient,
-                &format!("a coefficient in [-{MAX_AERO}, {MAX_AERO}] N/(m/s)^2"),
-            ));
         }
         Ok(())
     }

@@ -8,5 +8,6 @@ mod test_controller;
 mod test_coupled;
 mod test_linearized;
 mod test_pantograph;
+mod test_schema;
 mod test_solver_reporting;
 mod test_transfer;

@@ -94,7 +94,7 @@ fn validation_errors_name_the_parameter() {
     assert!(
         msg.contains("pantograph.masses[1]")
             && msg.contains("-5")
-            && msg.contains("[1e-3, 1e6] kg")
+            && msg.contains("in [0.001, 1e+06] (kg)")
     );
 
     let mut p = base.clone();

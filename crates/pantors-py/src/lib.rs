@@ -357,6 +357,19 @@ fn validate_config_json(py: Python<'_>, config_json: &str) -> PyResult<String> {
     .map_err(|f| to_py(py, f))
 }
 
+/// The configuration schema as JSON (`panto::config::schema_json`): every field's kind,
+/// default, range, unit and doc, and the limits of the rules between fields.
+#[pyfunction]
+fn schema_json(py: Python<'_>) -> PyResult<String> {
+    guarded(panto::config::schema_json).map_err(|f| to_py(py, f))
+}
+
+/// A preset as the core parses it from its embedded TOML, as JSON.
+#[pyfunction]
+fn preset_json(py: Python<'_>, name: &str) -> PyResult<String> {
+    guarded(|| Ok(CaseConfig::preset(name)?.to_json())).map_err(|f| to_py(py, f))
+}
+
 /// G1, G2, K and the unreduced K of a pantograph, as JSON of descending coefficients.
 #[pyfunction]
 fn transfer_functions(py: Python<'_>, pantograph_json: &str) -> PyResult<String> {
@@ -439,6 +452,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_function(wrap_pyfunction!(run_case_json, m)?)?;
     m.add_function(wrap_pyfunction!(validate_config_json, m)?)?;
+    m.add_function(wrap_pyfunction!(schema_json, m)?)?;
+    m.add_function(wrap_pyfunction!(preset_json, m)?)?;
     m.add_function(wrap_pyfunction!(transfer_functions, m)?)?;
     m.add_function(wrap_pyfunction!(rayleigh_coefficients, m)?)?;
     m.add_function(wrap_pyfunction!(body_vibration_rms_json, m)?)?;
