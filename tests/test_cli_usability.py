@@ -73,11 +73,11 @@ def test_help_imports_no_numerical_library(python: str, package_env: dict[str, s
 def test_config_imports_neither_scipy_nor_matplotlib(
     python: str, package_env: dict[str, str]
 ) -> None:
-    # `pantors config` needs numpy (the schema checks arrays), nothing heavier.
+    # `pantors config` needs numpy (the schema checks arrays) and the compiled core (which
+    # owns the schema, issue 13), nothing heavier.
     modules = _imported_modules(python, package_env, ["config"])
     assert "pantors.config" in modules
     assert not {m for m in modules if m.split(".")[0] in {"scipy", "matplotlib"}}
-    assert "pantors._core" not in modules
 
 
 def test_every_public_name_resolves() -> None:

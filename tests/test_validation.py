@@ -339,7 +339,8 @@ def test_preset_en50318_resolves_with_its_sourced_values() -> None:
     cw, mw = wire["contact_wire"], wire["messenger"]
     assert (cw["mass_per_length"], cw["tension"], cw["bending_stiffness"]) == (1.35, 20000.0, 195.0)
     assert (mw["mass_per_length"], mw["tension"], mw["bending_stiffness"]) == (1.07, 16000.0, 131.7)
-    assert "damping_time" not in cw and "drag_diameter" not in cw
+    # No material damping and no air drag: the schema default 0 (none) of the core.
+    assert cw["damping_time"] == 0.0 and cw["drag_diameter"] == 0.0
     assert (wire["dropper_stiffness"], wire["messenger_support_stiffness"]) == (1e5, 5e4)
     assert wire["dropper_slack"] is True
     assert panto["masses"] == [7.2, 15.0]
@@ -388,6 +389,10 @@ def test_catenary_kind_alone_takes_the_core_defaults() -> None:
         "tension": 20000.0,
         "axial_stiffness": 1.8e7,
         "bending_stiffness": 195.0,
+        "damping_time": 0.0,
+        "drag_diameter": 0.0,
+        "rayleigh_alpha": 0.0,
+        "rayleigh_beta": 0.0,
     }
     assert cfg["wire"]["steady_arm_stiffness"] == 400.0
 
@@ -692,14 +697,9 @@ def test_python_catenary_defaults_are_the_cores() -> None:
     cfg = pantors.resolve_config(overrides={"wire": {"kind": "catenary"}})
     core = _native.core("validate_config_json")
     resolved = json.loads(run_or_skip(lambda: core.validate_config_json(config.to_json(cfg))))
-    # The core writes the optional damping_time, drag_diameter and Rayleigh coefficients as
-    # 0 (none); Python leaves them out.
-    wire = dict(resolved["wire"])
-    for table in ("contact_wire", "messenger"):
-        wire[table] = dict(wire[table])
-        for key in ("damping_time", "drag_diameter", "rayleigh_alpha", "rayleigh_beta"):
-            if wire[table].get(key) == 0.0:
-                del wire[table][key]
+    # Both layers read the defaults from the core's schema: equal key by key (the zeros
+    # of damping_time, drag_diameter and the Rayleigh coefficients included).
+    wire = resolved["wire"]
     assert same(wire, cfg["wire"]), (wire, cfg["wire"])
 
 

@@ -29,6 +29,7 @@ are omitted from the resolved configuration and from its JSON, never sent as nul
 
 from __future__ import annotations
 
+import functools
 import itertools
 import json
 import math
@@ -44,6 +45,7 @@ from typing import Any
 
 import numpy as np
 
+from . import _native
 from .errors import ConfigError, ScenarioFileError, UnknownControlError, UnknownKeyError
 
 if sys.version_info >= (3, 11):
@@ -52,13 +54,10 @@ else:  # pragma: no cover - exercised on Python 3.10 only
     import tomli as tomllib
 
 __all__ = [
-    "BODY_VIBRATION_KINDS",
-    "CONTROLLER_INPUTS",
-    "CONTROL_KINDS",
     "MAX_SCENARIO_BYTES",
     "MAX_SCENARIO_NESTING",
-    "SECTIONS",
     "Field",
+    "Schema",
     "check_control_table",
     "describe_schema",
     "line_length",
@@ -67,6 +66,7 @@ __all__ = [
     "parse_assignment",
     "read_toml",
     "resolve_config",
+    "schema",
     "supercritical_message",
     "to_json",
     "to_toml",
@@ -149,148 +149,6 @@ class Field:
         raise AssertionError(self.kind)  # pragma: no cover
 
 
-def _f(default: Any = _NO_DEFAULT, unit: str = "", doc: str = "", **kw: Any) -> Field:
-    return Field("float", default, unit=unit, doc=doc, **kw)
-
-
-def _pos(default: Any = _NO_DEFAULT, unit: str = "", doc: str = "") -> Field:
-    return Field("float", default, low=0.0, low_open=True, unit=unit, doc=doc)
-
-
-def _nonneg(default: Any = _NO_DEFAULT, unit: str = "", doc: str = "") -> Field:
-    return Field("float", default, low=0.0, unit=unit, doc=doc)
-
-
-#: Wire models: the paper's contact wire on holders, a rigid track (pantograph-only), or a
-#: simple catenary (messenger and contact wire joined by droppers).
-WIRE_KINDS: tuple[str, ...] = ("trolley", "rigid", "catenary")
-#: Body-vibration kinds: ``psd`` (a random roof motion with a given one-sided PSD, the
-#: realistic default), ``random_sine`` (a stress input, not a realistic car-body motion),
-#: a measured ``displacement`` or ``acceleration`` record, or ``none``.
-BODY_VIBRATION_KINDS: tuple[str, ...] = (
-    "none",
-    "psd",
-    "random_sine",
-    "displacement",
-    "acceleration",
-)
-#: Control kinds of the ``[control]`` table.
-CONTROL_KINDS: tuple[str, ...] = ("none", "vc", "transfer_function", "state_space")
-#: Signals a linear controller can measure.
-CONTROLLER_INPUTS: tuple[str, ...] = (
-    "body_displacement",
-    "body_velocity",
-    "body_acceleration",
-    "contact_force",
-    "strip_displacement",
-)
-
-TOP: dict[str, Field] = {
-    "speed_kmh": _f(
-        300.0, "km/h", "train speed; 0 is a stationary run (needs duration)", low=0.0, high=1000.0
-    ),
-    "x_start": _nonneg(0.0, "m", "start position of the contact point along the line"),
-    "x_end": _pos(unit="m", doc="end position of the contact point; default: end of the line"),
-    "duration": _f(
-        unit="s",
-        doc="simulated time; required when speed_kmh = 0",
-        low=0.0,
-        low_open=True,
-        high=3600.0,
-    ),
-}
-
-_ACTUATOR = {
-    "actuator_bandwidth_hz": _pos(
-        unit="Hz", doc="first-order actuator lag cut-off; absent: ideal actuator"
-    ),
-    "saturation": _pos(unit="N", doc="symmetric limit of the control force; absent: none"),
-}
-
-PLAIN_SECTIONS: dict[str, dict[str, Field]] = {
-    "pantograph": {
-        "masses": Field(
-            "floats",
-            [12.0, 5.0, 10.38],
-            low=1e-3,
-            high=1e6,
-            min_len=1,
-            unit="kg",
-            doc="chain of masses from the contact strip (first) to the frame (last)",
-        ),
-        "stiffnesses": Field(
-            "floats",
-            [32992.0, 14544.0, 611.85],
-            low=0.0,
-            low_open=True,
-            high=1e9,
-            min_len=1,
-            unit="N/m",
-            doc="spring below each mass; the last connects the frame to the roof",
-        ),
-        "dampings": Field(
-            "floats",
-            [12.31, 0.11, 50.92],
-            low=0.0,
-            min_len=1,
-            unit="N s/m",
-            doc="damper below each mass; the last connects the frame to the roof",
-        ),
-        "static_force": _nonneg(54.0, "N", "static uplift force on the frame"),
-        "aero_coefficient": _f(
-            0.0, "N/(m/s)^2", "aerodynamic uplift = coefficient * v^2", low=-0.1, high=0.1
-        ),
-    },
-    "contact": {
-        "stiffness": _f(39000.0, "N/m", "contact spring k_c (Table 2)", low=1e3, high=1e10),
-        "damping": _f(120.0, "N s/m", "contact damper c_c (Table 2)", low=0.0, high=1e4),
-    },
-    "solver": {
-        "dt": _pos(2e-4, "s", "time step"),
-        "rho_inf": _f(0.8, "", "generalized-alpha spectral radius at infinity", low=0.0, high=1.0),
-        "tolerance": _f(
-            1e-8,
-            "",
-            "relative residual tolerance",
-            low=0.0,
-            low_open=True,
-            high=1.0,
-            high_open=True,
-        ),
-        "max_iterations": Field("int", 25, low=1, high=1000, doc="Newton iterations per step"),
-        "modified_newton": Field("bool", True, doc="reuse the factorization across steps"),
-        "increment_tolerance": _nonneg(
-            1e-8, "m", "Newton increment test on the estimated position error (0 = off)"
-        ),
-        "linearized": Field(
-            "bool",
-            False,
-            doc="linearized mode: wire linearized about its static state, droppers exact "
-            "(docs/linearized.md)",
-        ),
-        "max_active_set_passes": Field(
-            "int",
-            50,
-            low=1,
-            high=1000,
-            doc="linearized mode: active-set passes per step; a step still switching after "
-            "them is accepted, counted in stats['unsettled_steps'] and warned about",
-        ),
-        "max_memory": _f(
-            2e9,
-            "bytes",
-            "memory limit: a case whose estimated peak memory (mesh, matrices, output) "
-            "exceeds it is refused before the run",
-            low=1e7,
-            high=1e12,
-        ),
-    },
-    "output": {
-        "interval": _pos(1e-3, "s", "output sampling interval (>= solver.dt)"),
-    },
-}
-
-
 @dataclass(frozen=True)
 class TaggedSection:
     """A section whose ``kind`` selects its other fields."""
@@ -302,328 +160,130 @@ class TaggedSection:
         return Field("str", self.default_kind, choices=tuple(self.kinds), doc="selects the form")
 
 
-def _table(fields: dict[str, Field], doc: str) -> Field:
-    return Field("table", {}, doc=doc, fields=fields)
+def _field(spec: Mapping[str, Any]) -> Field:
+    """A :class:`Field` from the core's description of it (``_core.schema_json``)."""
+    if spec.get("required"):
+        default: Any = _REQUIRED
+    elif "default" in spec:
+        default = spec["default"]
+    else:
+        default = _NO_DEFAULT
+    fields = None
+    if spec["kind"] == "table":
+        fields = {k: _field(v) for k, v in spec["fields"].items()}
+    return Field(
+        spec["kind"],
+        default,
+        low=spec["low"],
+        low_open=spec["low_open"],
+        high=spec["high"],
+        high_open=spec["high_open"],
+        choices=tuple(spec["choices"]),
+        min_len=spec["min_len"],
+        unit=spec["unit"],
+        doc=spec["doc"],
+        fields=fields,
+    )
 
 
-#: Installation irregularities of a line (``ancf::irregularity``): seeded random height
-#: deviations of the contact wire at its suspension points (white, from a PSD over spatial
-#: frequency, or a measured table), dropper-length errors and stiffness scatter. All zero:
-#: the ideal line. The core checks the tables' rows (two columns, first strictly increasing).
-_IRREGULARITY: dict[str, Field] = {
-    "seed": Field("int", 0, low=0, high=2**64 - 1, doc="seed of every random irregularity"),
-    "height_std": _f(
-        0.0,
-        "m",
-        "std of independent contact-wire height deviations at each suspension point",
-        low=0.0,
-        high=0.5,
-    ),
-    "height_psd": Field(
-        "matrix",
-        [],
-        unit="1/m, m^2 m",
-        doc="one-sided PSD of the height deviation: rows [spatial frequency, PSD], log-log "
-        "interpolated; empty: none",
-    ),
-    "height_table": Field(
-        "matrix", [], unit="m, m", doc="measured height deviations: rows [x, dz]; empty: none"
-    ),
-    "dropper_length_std": _f(
-        0.0, "m", "std of the dropper-length errors (catenary; + = longer)", low=0.0, high=0.5
-    ),
-    "holder_stiffness_cv": _f(
-        0.0,
-        "",
-        "coefficient of variation of the holder stiffness (trolley wire), log-normal",
-        low=0.0,
-        high=2.0,
-    ),
-    "dropper_stiffness_cv": _f(
-        0.0,
-        "",
-        "coefficient of variation of the dropper stiffness (catenary), log-normal",
-        low=0.0,
-        high=2.0,
-    ),
-    "steady_arm_stiffness_cv": _f(
-        0.0,
-        "",
-        "coefficient of variation of the steady-arm stiffness (catenary), log-normal",
-        low=0.0,
-        high=2.0,
-    ),
+@dataclass(frozen=True)
+class Schema:
+    """The configuration schema as the compiled core describes it (one source of truth:
+    the Rust configuration types, ``ancf::schema``): every field's kind, default, valid
+    range, unit and meaning, and the limits of the rules between fields."""
+
+    top: dict[str, Field]
+    plain: dict[str, dict[str, Field]]
+    tagged: dict[str, TaggedSection]
+    sections: tuple[str, ...]
+    limits: dict[str, Any]
+    controller_inputs: tuple[str, ...]
+    presets: tuple[str, ...]
+
+
+@functools.cache
+def schema() -> Schema:
+    """The schema, read once from the core (:class:`~pantors.errors.CoreUnavailableError`
+    without the compiled extension)."""
+    doc = json.loads(_native.core("schema_json").schema_json())
+    plain: dict[str, dict[str, Field]] = {}
+    tagged: dict[str, TaggedSection] = {}
+    for name, sec in doc["sections"].items():
+        if sec["tagged"]:
+            kinds = {k: {n: _field(f) for n, f in fs.items()} for k, fs in sec["kinds"].items()}
+            tagged[name] = TaggedSection(sec["default_kind"], kinds)
+        else:
+            plain[name] = {n: _field(f) for n, f in sec["fields"].items()}
+    return Schema(
+        top={n: _field(f) for n, f in doc["top"].items()},
+        plain=plain,
+        tagged=tagged,
+        sections=tuple(doc["order"]),
+        limits=dict(doc["limits"]),
+        controller_inputs=tuple(doc["controller_inputs"]),
+        presets=tuple(doc["presets"]),
+    )
+
+
+def _lim(name: str) -> Any:
+    return schema().limits[name]
+
+
+class _Limits:
+    """``_L.MAX_STEPS``: a limit of the core's rules between fields (``schema().limits``)."""
+
+    def __getattr__(self, name: str) -> Any:
+        try:
+            return _lim(name)
+        except KeyError:
+            raise AttributeError(name) from None
+
+
+_L = _Limits()
+
+
+def _psd_default(key: str) -> tuple[float, ...]:
+    return tuple(schema().tagged["body_vibration"].kinds["psd"][key].default)
+
+
+#: Module attributes computed from the core's schema on first use (PEP 562), so that
+#: ``import pantors.config`` works without the compiled extension.
+_DERIVED: dict[str, Any] = {
+    "TOP": lambda: schema().top,
+    "PLAIN_SECTIONS": lambda: schema().plain,
+    "TAGGED_SECTIONS": lambda: schema().tagged,
+    "SECTIONS": lambda: schema().sections,
+    "WIRE_KINDS": lambda: tuple(schema().tagged["wire"].kinds),
+    "BODY_VIBRATION_KINDS": lambda: tuple(schema().tagged["body_vibration"].kinds),
+    "CONTROL_KINDS": lambda: tuple(schema().tagged["control"].kinds),
+    "CONTROLLER_INPUTS": lambda: schema().controller_inputs,
+    "PSD_QUANTITIES": lambda: schema().tagged["body_vibration"].kinds["psd"]["quantity"].choices,
+    "PAPER2013_BODY_PSD_FREQUENCIES": lambda: _psd_default("frequencies"),
+    "PAPER2013_BODY_PSD": lambda: _psd_default("psd"),
+    "NET_UPLIFT": lambda: tuple(_lim("NET_UPLIFT")),
+    **{
+        name: (lambda name=name: _lim(name))
+        for name in (
+            "MAX_PSD_POINTS",
+            "MAX_PSD_LINES",
+            "MAX_PSD_SAMPLES",
+            "MAX_PSD_WORK",
+            "MAX_PSD_FREQUENCY",
+            "MAX_CONTROLLER_ORDER",
+            "MAX_MASSES",
+            "MAX_STEPS",
+            "MAX_PANTOGRAPHS",
+            "MIN_PANTOGRAPH_SPACING",
+        )
+    },
 }
 
 
-_TROLLEY: dict[str, Field] = {
-    "span_length": _f(50.0, "m", "span length S (Table 1)", low=1.0),
-    "n_spans": Field("int", 2, low=1, high=1000, doc="number of spans (Table 1)"),
-    "holders_per_span": Field(
-        "int",
-        10,
-        low=0,
-        high=1000,
-        doc="holders per span, at (i + 0.5) * S / n from each support",
-    ),
-    "diameter": _f(
-        0.01549, "m", "wire diameter d (Table 1)", low=0.0, low_open=True, high=1.0, high_open=True
-    ),
-    "youngs_modulus": _f(130e9, "Pa", "Young's modulus E (Table 1)", low=1e9, high=1e12),
-    "density": _f(8920.0, "kg/m^3", "mass density rho (Table 1)", low=500.0, high=2e4),
-    "damping_parameter": _nonneg(3.239e7, "Pa s", "Kelvin-Voigt material viscosity D (Table 1)"),
-    "drag_coefficient": _nonneg(0.8, "", "air drag coefficient C_D (Table 1)"),
-    "fluid_density": _nonneg(1.2929, "kg/m^3", "air density rho_f (Table 1)"),
-    "gravity": _f(9.8, "m/s^2", "gravitational acceleration g (Table 1)", low=0.0, high=20.0),
-    "tension": _f(19600.0, "N", "wire tension T (Table 1)", low=1e3),
-    "element_length": _pos(0.25, "m", "ANCF element length"),
-    "holder_stiffness": _nonneg(5000.0, "N/m", "holder stiffness (not in the paper)"),
-    "holder_damping": _nonneg(0.0, "N s/m", "holder damping"),
-    "holder_slack": Field("bool", False, doc="true: holders carry no compression"),
-    # Structural (Rayleigh) damping of the wire, C = alpha*M + beta*K with K the tangent
-    # stiffness at the static state; pantors.rayleigh_coefficients gives alpha and beta
-    # from damping ratios at two frequencies.
-    "rayleigh_alpha": _nonneg(0.0, "1/s", "Rayleigh damping: mass-proportional alpha"),
-    "rayleigh_beta": _nonneg(0.0, "s", "Rayleigh damping: stiffness-proportional beta"),
-    "irregularity": _table(_IRREGULARITY, "installation irregularities (default: none)"),
-}
+def __getattr__(name: str) -> Any:
+    if name in _DERIVED:
+        return _DERIVED[name]()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
-_RIGID: dict[str, Field] = {
-    "amplitude": _nonneg(0.0, "m", "height amplitude of the rigid track (0: flat)"),
-    "wavelength": _pos(10.0, "m", "wavelength of the height profile"),
-    "length": _pos(100.0, "m", "length of the track"),
-}
-
-
-def _catenary_wire(which: str, mass: float, tension: float, ea: float, ei: float) -> Field:
-    fields = {
-        "mass_per_length": _pos(mass, "kg/m", f"{which}: mass per unit length"),
-        "tension": _pos(tension, "N", f"{which}: tension (balance weight)"),
-        "axial_stiffness": _pos(ea, "N", f"{which}: axial stiffness EA"),
-        "bending_stiffness": _nonneg(ei, "N m^2", f"{which}: bending stiffness EI"),
-        "damping_time": _nonneg(
-            unit="s", doc=f"{which}: Kelvin-Voigt time D/E; absent or 0: no material damping"
-        ),
-        "drag_diameter": _f(
-            unit="m",
-            doc=f"{which}: diameter for the air drag; absent or 0: no air drag on it",
-            low=0.0,
-            high=1.0,
-            high_open=True,
-        ),
-        "rayleigh_alpha": _nonneg(
-            unit="1/s", doc=f"{which}: Rayleigh damping alpha*M; absent or 0: none"
-        ),
-        "rayleigh_beta": _nonneg(
-            unit="s", doc=f"{which}: Rayleigh damping beta*K (static K); absent or 0: none"
-        ),
-    }
-    return _table(fields, f"the {which}")
-
-
-#: The simple catenary: messenger and contact wire (ANCF) joined by droppers, steady arms
-#: at the intermediate contact-wire supports, spring supports of the messenger. The
-#: defaults are those of the core (``ancf::catenary::CatenaryParams::default``: the values
-#: quoted in issue 5, the rest assumed there). The EN 50318 reference case as this project
-#: sources it is the preset ``en50318``, which sets every field with its source.
-_CATENARY: dict[str, Field] = {
-    "span_length": _f(60.0, "m", "span length", low=1.0),
-    "n_spans": Field("int", 10, low=1, high=1000, doc="number of spans"),
-    "encumbrance": _pos(1.2, "m", "system height: messenger above contact wire at the supports"),
-    "presag": _nonneg(0.055, "m", "contact-wire pre-sag at mid-span (parabolic, 0 at supports)"),
-    "dropper_positions": Field(
-        "floats",
-        [5.0, 10.5, 17.0, 23.5, 30.0, 36.5, 43.0, 49.5, 55.0],
-        low=0.0,
-        low_open=True,
-        min_len=1,
-        unit="m",
-        doc="dropper positions from the start of each span, strictly increasing, inside it",
-    ),
-    "contact_wire": _catenary_wire("contact wire", 1.35, 20000.0, 1.8e7, 195.0),
-    "messenger": _catenary_wire("messenger wire", 1.07, 16000.0, 1.44e7, 131.7),
-    "dropper_stiffness": _pos(1e5, "N/m", "axial stiffness of a dropper"),
-    "dropper_damping": _nonneg(0.0, "N s/m", "axial damping of a dropper"),
-    "dropper_mass": _nonneg(0.1, "kg", "mass of a dropper (half lumped at each clamp)"),
-    "clamp_mass_contact": _nonneg(0.2, "kg", "mass of a dropper clamp on the contact wire"),
-    "clamp_mass_messenger": _nonneg(0.2, "kg", "mass of a dropper clamp on the messenger"),
-    "dropper_slack": Field("bool", True, doc="true: droppers carry no compression (go slack)"),
-    "messenger_support_stiffness": _nonneg(
-        5e4, "N/m", "vertical stiffness of an intermediate messenger support"
-    ),
-    "messenger_support_damping": _nonneg(
-        0.0, "N s/m", "vertical damping of an intermediate messenger support"
-    ),
-    "steady_arm_mass": _nonneg(1.0, "kg", "lumped steady-arm mass on the contact wire"),
-    "steady_arm_stiffness": _nonneg(
-        400.0, "N/m", "vertical stiffness of a steady arm at an intermediate support"
-    ),
-    "steady_arm_damping": _nonneg(
-        0.0, "N s/m", "vertical damping of a steady arm at an intermediate support"
-    ),
-    "element_length": _pos(0.25, "m", "target ANCF element length of both wires"),
-    "gravity": _nonneg(9.81, "m/s^2", "gravitational acceleration"),
-    "drag_coefficient": _nonneg(1.0, "", "air drag coefficient C_D (with a drag_diameter)"),
-    "fluid_density": _nonneg(1.225, "kg/m^3", "air density"),
-    "irregularity": _table(_IRREGULARITY, "installation irregularities (default: none)"),
-}
-
-# -- body vibration, kind "psd" (limits as crates/panto/src/body_vibration.rs) ---------
-#: Largest number of points of a body-vibration PSD table.
-MAX_PSD_POINTS = 10_000
-#: Largest number of frequency lines ((f_max - f_min) / df) of a PSD body vibration.
-MAX_PSD_LINES = 20_000
-#: Largest number of precomputed samples (16 f_max per second of the run).
-MAX_PSD_SAMPLES = 2_000_000
-#: Largest work (lines x samples) of precomputing a PSD body vibration.
-MAX_PSD_WORK = 2.0e9
-#: Highest f_max of a PSD body vibration, Hz.
-MAX_PSD_FREQUENCY = 1000.0
-#: Default roof-acceleration PSD of the paper2013 scenario: a car body of a high-speed
-#: train at 300 km/h on the German high-speed low-interference track spectrum
-#: (docs/body_vibration.md, benchmarks/body_vibration_psd.py). Frequencies in Hz.
-PAPER2013_BODY_PSD_FREQUENCIES: tuple[float, ...] = (
-    0.2, 0.2238, 0.2504, 0.2802, 0.3135, 0.3508, 0.3925, 0.4391, 0.4914, 0.5498,
-    0.6152, 0.6883, 0.7702, 0.8618, 0.9643, 1.079, 1.207, 1.351, 1.511, 1.691,
-    1.892, 2.117, 2.369, 2.651, 2.966, 3.319, 3.713, 4.155, 4.649, 5.202,
-    5.82, 6.512, 7.287, 8.153, 9.123, 10.21, 11.42, 12.78, 14.3, 16.0,
-)  # fmt: skip
-#: PSD of PAPER2013_BODY_PSD_FREQUENCIES, (m/s^2)^2/Hz.
-PAPER2013_BODY_PSD: tuple[float, ...] = (
-    1.3504e-04, 2.0221e-04, 3.0222e-04, 4.5198e-04, 6.7886e-04,
-    1.0293e-03, 1.5863e-03, 2.5069e-03, 4.1011e-03, 6.9778e-03,
-    1.2071e-02, 1.8945e-02, 2.1461e-02, 1.6751e-02, 1.1275e-02,
-    7.6444e-03, 5.4466e-03, 4.0868e-03, 3.2073e-03, 2.6130e-03,
-    2.1955e-03, 1.8921e-03, 1.6646e-03, 1.4886e-03, 1.3480e-03,
-    1.2317e-03, 1.1316e-03, 1.0418e-03, 9.5782e-04, 8.7628e-04,
-    7.9470e-04, 7.1136e-04, 6.2528e-04, 5.3619e-04, 4.4443e-04,
-    3.5087e-04, 2.5672e-04, 1.6367e-04, 7.5469e-05, 8.1470e-06,
-)  # fmt: skip
-#: Quantities a PSD table can describe.
-PSD_QUANTITIES: tuple[str, ...] = ("acceleration", "displacement")
-
-_PSD: dict[str, Field] = {
-    "frequencies": Field(
-        "floats",
-        list(PAPER2013_BODY_PSD_FREQUENCIES),
-        low=0.0,
-        low_open=True,
-        min_len=2,
-        unit="Hz",
-        doc=f"PSD table frequencies, strictly increasing, at most {MAX_PSD_POINTS} points",
-    ),
-    "psd": Field(
-        "floats",
-        list(PAPER2013_BODY_PSD),
-        low=0.0,
-        min_len=2,
-        unit="(m/s^2)^2/Hz or m^2/Hz",
-        doc="one-sided PSD at each frequency (log-log interpolated, zero outside the table)",
-    ),
-    "quantity": Field(
-        "str", "acceleration", choices=PSD_QUANTITIES, doc="what the PSD table describes"
-    ),
-    "f_min": _pos(0.2, "Hz", "lower band limit"),
-    "f_max": _f(
-        16.0,
-        "Hz",
-        "upper band limit (the paper: below 16 Hz)",
-        low=0.0,
-        low_open=True,
-        high=MAX_PSD_FREQUENCY,
-    ),
-    "df": _pos(0.02, "Hz", f"frequency bin width, one random-phase line each (<= {MAX_PSD_LINES})"),
-    "seed": Field("int", 1, low=0, doc="random seed (reproducible)"),
-}
-
-_SERIES = {
-    "times": Field(
-        "floats", _REQUIRED, min_len=2, unit="s", doc="sample times, strictly increasing"
-    ),
-}
-
-TAGGED_SECTIONS: dict[str, TaggedSection] = {
-    "wire": TaggedSection("trolley", {"trolley": _TROLLEY, "rigid": _RIGID, "catenary": _CATENARY}),
-    "body_vibration": TaggedSection(
-        "psd",
-        {
-            "none": {},
-            "psd": _PSD,
-            # A stress input, not a realistic car-body motion: 3 mm at 16 Hz is ~30 m/s^2.
-            "random_sine": {
-                "amplitude": _nonneg(
-                    0.003, "m", "constant displacement amplitude (stress input: ~30 m/s^2 at 16 Hz)"
-                ),
-                "f_min": _pos(0.5, "Hz", "lowest random frequency"),
-                "f_max": _pos(16.0, "Hz", "highest random frequency"),
-                "hold_time": _pos(0.2, "s", "time for which each random frequency is held"),
-                "seed": Field("int", 1, low=0, doc="random seed (reproducible)"),
-            },
-            "displacement": {
-                **_SERIES,
-                "values": Field("floats", _REQUIRED, min_len=2, unit="m", doc="roof displacement"),
-            },
-            "acceleration": {
-                **_SERIES,
-                "values": Field(
-                    "floats", _REQUIRED, min_len=2, unit="m/s^2", doc="roof acceleration"
-                ),
-                "highpass_hz": _pos(0.3, "Hz", "high-pass corner applied after each integration"),
-            },
-        },
-    ),
-    "control": TaggedSection(
-        "none",
-        {
-            "none": {},
-            "vc": {**_ACTUATOR},
-            "transfer_function": {
-                "num": Field(
-                    "floats", _REQUIRED, min_len=1, doc="numerator, descending powers of s"
-                ),
-                "den": Field(
-                    "floats", _REQUIRED, min_len=1, doc="denominator, descending powers of s"
-                ),
-                "input": Field("str", "body_displacement", choices=CONTROLLER_INPUTS),
-                **_ACTUATOR,
-            },
-            "state_space": {
-                "a": Field("matrix", _REQUIRED, doc="n x n state matrix A (n may be 0), by rows"),
-                "b": Field("floats", _REQUIRED, doc="input vector B, n entries"),
-                "c": Field("floats", _REQUIRED, doc="output vector C, n entries"),
-                "d": _f(0.0, "", "feed-through D"),
-                "input": Field("str", "body_displacement", choices=CONTROLLER_INPUTS),
-                **_ACTUATOR,
-            },
-        },
-    ),
-}
-
-#: Section names in the order they appear in a resolved configuration.
-SECTIONS: tuple[str, ...] = (
-    "wire",
-    "pantograph",
-    "contact",
-    "body_vibration",
-    "control",
-    "solver",
-    "output",
-)
-
-#: Largest controller order the core accepts.
-MAX_CONTROLLER_ORDER = 32
-#: Largest number of pantograph masses the core accepts.
-MAX_MASSES = 6
-#: Largest number of time steps of one run the core accepts.
-MAX_STEPS = 5.0e7
-#: Largest number of pantographs of one case (the first and the trailing ones; the core's
-#: panto::resources::MAX_PANTOGRAPHS).
-MAX_PANTOGRAPHS = 8
-#: Smallest distance between two pantographs, m (panto::resources::MIN_PANTOGRAPH_SPACING).
-MIN_PANTOGRAPH_SPACING = 1.0
-#: Range of the net static uplift static_force + aero_coefficient*v^2 on a line, N
-#: (panto::config::NET_UPLIFT).
-NET_UPLIFT = (0.1, 1e4)
 
 #: Keys that :func:`pantors.run_case` accepts as a string ``control``.
 CONTROL_NAMES: tuple[str, ...] = ("none", "vc")
@@ -797,9 +457,9 @@ def _as_list(value: Any) -> list[Any] | None:
 
 
 def _section_fields(section: str, kind: str | None) -> dict[str, Field]:
-    if section in PLAIN_SECTIONS:
-        return PLAIN_SECTIONS[section]
-    tagged = TAGGED_SECTIONS[section]
+    if section in schema().plain:
+        return schema().plain[section]
+    tagged = schema().tagged[section]
     return {"kind": tagged.kind_field(), **tagged.kinds[kind or tagged.default_kind]}
 
 
@@ -834,10 +494,10 @@ class _Builder:
                     _value_text(value),
                     "a string key",
                 )
-            if key in TOP or key == "trailing":
+            if key in schema().top or key == "trailing":
                 self.raw[key] = value
                 self.sources[key] = source
-            elif key in PLAIN_SECTIONS or key in TAGGED_SECTIONS:
+            elif key in schema().plain or key in schema().tagged:
                 if not isinstance(value, Mapping):
                     raise ConfigError(
                         f"[{key}] must be a table of keys, got {_value_text(value)} ({source})",
@@ -847,7 +507,7 @@ class _Builder:
                     )
                 self._apply_section(key, value, source)
             else:
-                valid = [*TOP, *SECTIONS, "trailing"]
+                valid = [*schema().top, *schema().sections, "trailing"]
                 raise UnknownKeyError(
                     f"unknown configuration key {key!r} ({source}); valid top-level keys "
                     f"and sections: {_valid_keys_text(valid)}",
@@ -862,8 +522,8 @@ class _Builder:
     def _apply_section(self, section: str, table: Mapping[str, Any], source: str) -> None:
         current: dict[str, Any] = self.raw.setdefault(section, {})
         kind: str | None = None
-        if section in TAGGED_SECTIONS:
-            tagged = TAGGED_SECTIONS[section]
+        if section in schema().tagged:
+            tagged = schema().tagged[section]
             base_kind = current.get("kind", tagged.default_kind)
             kind = table.get("kind", base_kind)
             if not isinstance(kind, str) or kind not in tagged.kinds:
@@ -942,7 +602,7 @@ def _nest(dotted: Mapping[str, Any]) -> Config:
                 nested[head] = dict(value) if isinstance(value, Mapping) else value
         elif len(parts) == 2:
             section, key = parts
-            if section in TOP:
+            if section in schema().top:
                 raise UnknownKeyError(
                     f"unknown override {name!r}: {section!r} is a value, not a section",
                     name,
@@ -984,10 +644,10 @@ def _nest(dotted: Mapping[str, Any]) -> Config:
 
 def _is_table_field(section: str, key: str) -> bool:
     """True when ``section.key`` is a nested table in some kind of the section."""
-    if section in PLAIN_SECTIONS:
-        candidates = [PLAIN_SECTIONS[section]]
-    elif section in TAGGED_SECTIONS:
-        candidates = list(TAGGED_SECTIONS[section].kinds.values())
+    if section in schema().plain:
+        candidates = [schema().plain[section]]
+    elif section in schema().tagged:
+        candidates = list(schema().tagged[section].kinds.values())
     else:
         return False
     return any(key in fields and fields[key].kind == "table" for fields in candidates)
@@ -1252,7 +912,7 @@ def validate_config(config: Mapping[str, Any]) -> Config:
 def _validate(builder: _Builder) -> Config:
     raw = builder.raw
     out: Config = {}
-    for key, field in TOP.items():
+    for key, field in schema().top.items():
         if key in raw:
             if key == "speed_kmh":
                 out[key] = _check_speed(raw[key], builder.source(key))
@@ -1260,11 +920,11 @@ def _validate(builder: _Builder) -> Config:
                 out[key] = _check_value(key, field, raw[key], builder.source(key))
         elif not field.optional:
             out[key] = field.default
-    for section in SECTIONS:
+    for section in schema().sections:
         table = raw.get(section, {})
         kind = None
-        if section in TAGGED_SECTIONS:
-            kind = table.get("kind", TAGGED_SECTIONS[section].default_kind)
+        if section in schema().tagged:
+            kind = table.get("kind", schema().tagged[section].default_kind)
         out[section] = _check_fields(
             section, _section_fields(section, kind), table, builder, f"{section}.kind = {kind!r}"
         )
@@ -1284,11 +944,11 @@ def _check_trailing(value: Any, builder: _Builder, cfg: Config) -> list[dict[str
     items = _as_list(value)
     if items is None:
         raise _fail("trailing", value, "a list of tables {distance, pantograph?, ...}", src)
-    if len(items) > MAX_PANTOGRAPHS - 1:
+    if len(items) > _L.MAX_PANTOGRAPHS - 1:
         raise _fail(
             "trailing",
             f"{len(items)} trailing pantographs",
-            f"at most {MAX_PANTOGRAPHS - 1} trailing pantographs ({MAX_PANTOGRAPHS} in all: "
+            f"at most {_L.MAX_PANTOGRAPHS - 1} trailing pantographs ({_L.MAX_PANTOGRAPHS} in all: "
             "every pantograph couples to the whole contact wire)",
             src,
         )
@@ -1324,8 +984,8 @@ def _check_trailing(value: Any, builder: _Builder, cfg: Config) -> list[dict[str
             if not isinstance(table, Mapping):
                 raise _fail(f"{name}.{section}", table, "a table", src)
             kind = None
-            if section in TAGGED_SECTIONS:
-                kind = table.get("kind", TAGGED_SECTIONS[section].default_kind)
+            if section in schema().tagged:
+                kind = table.get("kind", schema().tagged[section].default_kind)
             entry[section] = _check_fields(
                 f"{name}.{section}",
                 _section_fields(section, kind),
@@ -1336,12 +996,12 @@ def _check_trailing(value: Any, builder: _Builder, cfg: Config) -> list[dict[str
         out.append(entry)
     placed = sorted((entry["distance"], i) for i, entry in enumerate(out))
     for (d0, j), (d1, i) in itertools.pairwise([(0.0, -1), *placed]):
-        if d1 - d0 < MIN_PANTOGRAPH_SPACING:
+        if d1 - d0 < _L.MIN_PANTOGRAPH_SPACING:
             other = "the first pantograph" if j < 0 else f"trailing[{j}] at {d0:g} m"
             raise _fail(
                 f"trailing[{i}].distance",
                 d1,
-                f"at least {MIN_PANTOGRAPH_SPACING:g} m from every other pantograph "
+                f"at least {_L.MIN_PANTOGRAPH_SPACING:g} m from every other pantograph "
                 f"({d1 - d0:g} m from {other})",
                 src,
             )
@@ -1400,9 +1060,10 @@ def _check_speed(value: Any, source: str | None) -> float:
 
 
 def line_length(config: Mapping[str, Any]) -> float:
-    """Length of the line, m: n_spans * span_length (trolley, catenary) or length (rigid)."""
+    """Length of the line, m: n_spans * span_length (trolley, catenary) or length (rigid,
+    free)."""
     wire = config["wire"]
-    if wire.get("kind", "trolley") == "rigid":
+    if wire.get("kind", "trolley") in ("rigid", "free"):
         return float(wire["length"])
     return float(wire["n_spans"]) * float(wire["span_length"])
 
@@ -1412,10 +1073,10 @@ def wave_speed(config: Mapping[str, Any]) -> float:
 
     For a catenary, that of its contact wire alone, sqrt(T / m') with m' its mass per
     length (the droppers and the messenger lower the speed of the coupled waves a little).
-    Infinite for a rigid track (nothing to outrun).
+    Infinite for a rigid track or no line (nothing to outrun).
     """
     wire = config["wire"]
-    if wire.get("kind", "trolley") == "rigid":
+    if wire.get("kind", "trolley") in ("rigid", "free"):
         return math.inf
     if wire.get("kind") == "catenary":
         cw = wire["contact_wire"]
@@ -1527,11 +1188,11 @@ def _cross_checks(cfg: Config, builder: _Builder) -> None:
         )
     panto = cfg["pantograph"]
     n = len(panto["masses"])
-    if n > MAX_MASSES:
+    if n > _L.MAX_MASSES:
         raise _fail(
             "pantograph.masses",
             panto["masses"],
-            f"1 to {MAX_MASSES} masses",
+            f"1 to {_L.MAX_MASSES} masses",
             src("pantograph.masses"),
         )
     for key in ("stiffnesses", "dampings"):
@@ -1551,13 +1212,13 @@ def _cross_checks(cfg: Config, builder: _Builder) -> None:
         ]
         for prefix, table in pantographs:
             uplift = table["static_force"] + table["aero_coefficient"] * speed * speed
-            if not NET_UPLIFT[0] <= uplift <= NET_UPLIFT[1]:
+            if not _L.NET_UPLIFT[0] <= uplift <= _L.NET_UPLIFT[1]:
                 name = f"{prefix}.static_force"
                 raise _fail(
                     name,
                     table["static_force"],
                     f"a net static uplift static_force + aero_coefficient*v^2 in "
-                    f"[{NET_UPLIFT[0]:g}, {NET_UPLIFT[1]:g}] N (here {uplift:.6g} N at "
+                    f"[{_L.NET_UPLIFT[0]:g}, {_L.NET_UPLIFT[1]:g}] N (here {uplift:.6g} N at "
                     f"{cfg['speed_kmh']:g} km/h): the pantograph must press on the line",
                     src(name),
                 )
@@ -1584,11 +1245,11 @@ def _cross_checks(cfg: Config, builder: _Builder) -> None:
         simulated = distance / speed if speed > 0 else math.inf
     else:
         simulated = 0.0
-    if simulated / solver["dt"] > MAX_STEPS:
+    if simulated / solver["dt"] > _L.MAX_STEPS:
         raise _fail(
             "solver.dt",
             solver["dt"],
-            f"a step giving at most {MAX_STEPS:g} steps (this run needs "
+            f"a step giving at most {_L.MAX_STEPS:g} steps (this run needs "
             f"{simulated / solver['dt']:.3g})",
             src("solver.dt"),
         )
@@ -1648,11 +1309,11 @@ def _check_series(section: str, table: Mapping[str, Any], src: Any) -> None:
 def _check_psd(table: Mapping[str, Any], simulated: float, src: Any) -> None:
     """The cross-field checks of a ``psd`` body vibration (as the core's)."""
     freqs, psd = table["frequencies"], table["psd"]
-    if len(freqs) > MAX_PSD_POINTS:
+    if len(freqs) > _L.MAX_PSD_POINTS:
         raise _fail(
             "body_vibration.frequencies",
             freqs,
-            f"a table of 2 to {MAX_PSD_POINTS} points",
+            f"a table of 2 to {_L.MAX_PSD_POINTS} points",
             src("body_vibration.frequencies"),
         )
     if any(b <= a for a, b in itertools.pairwise(freqs)):
@@ -1674,7 +1335,7 @@ def _check_psd(table: Mapping[str, Any], simulated: float, src: Any) -> None:
         raise _fail(
             "body_vibration.f_max",
             f_max,
-            f"a finite number in ({f_min:g}, {MAX_PSD_FREQUENCY:g}] (Hz): above "
+            f"a finite number in ({f_min:g}, {_L.MAX_PSD_FREQUENCY:g}] (Hz): above "
             "body_vibration.f_min",
             src("body_vibration.f_max"),
         )
@@ -1687,28 +1348,28 @@ def _check_psd(table: Mapping[str, Any], simulated: float, src: Any) -> None:
             src("body_vibration.f_min"),
         )
     lines = max(1, math.ceil((f_max - f_min) / df * (1 - 1e-12)))
-    if lines > MAX_PSD_LINES:
+    if lines > _L.MAX_PSD_LINES:
         raise _fail(
             "body_vibration.df",
             df,
-            f"a finite number >= (f_max - f_min) / {MAX_PSD_LINES} = "
-            f"{(f_max - f_min) / MAX_PSD_LINES:g} (Hz)",
+            f"a finite number >= (f_max - f_min) / {_L.MAX_PSD_LINES} = "
+            f"{(f_max - f_min) / _L.MAX_PSD_LINES:g} (Hz)",
             src("body_vibration.df"),
         )
     samples = max(1, math.ceil(simulated * 16.0 * f_max)) + 1
-    if samples > MAX_PSD_SAMPLES:
+    if samples > _L.MAX_PSD_SAMPLES:
         raise _fail(
             "body_vibration.f_max",
             f_max,
-            f"at most {MAX_PSD_SAMPLES / (16.0 * simulated):g} Hz for this {simulated:g} s run "
-            f"({MAX_PSD_SAMPLES} samples of 1/(16 f_max))",
+            f"at most {_L.MAX_PSD_SAMPLES / (16.0 * simulated):g} Hz for this {simulated:g} s run "
+            f"({_L.MAX_PSD_SAMPLES} samples of 1/(16 f_max))",
             src("body_vibration.f_max"),
         )
-    if samples * lines > MAX_PSD_WORK:
+    if samples * lines > _L.MAX_PSD_WORK:
         raise _fail(
             "body_vibration.df",
             df,
-            f"a coarser bin width: {lines} lines x {samples} samples exceeds {MAX_PSD_WORK:g}",
+            f"a coarser bin width: {lines} lines x {samples} samples exceeds {_L.MAX_PSD_WORK:g}",
             src("body_vibration.df"),
         )
 
@@ -1760,7 +1421,7 @@ def check_control_table(table: Mapping[str, Any], source: str) -> Config:
     builder = _Builder()
     builder.apply({"control": table}, source)
     raw = builder.raw["control"]
-    kind = raw.get("kind", TAGGED_SECTIONS["control"].default_kind)
+    kind = raw.get("kind", schema().tagged["control"].default_kind)
     resolved = _check_fields(
         "control", _section_fields("control", kind), raw, builder, f"control.kind = {kind!r}"
     )
@@ -1783,12 +1444,12 @@ def _check_control(table: Mapping[str, Any], dt: float | None, src: Any) -> None
         num, den = table["num"], table["den"]
         if den[0] == 0.0:
             raise _fail("control.den", den, "a non-zero leading coefficient", src("control.den"))
-        if len(den) - 1 > MAX_CONTROLLER_ORDER:
+        if len(den) - 1 > _L.MAX_CONTROLLER_ORDER:
             raise _fail(
                 "control.den",
                 den,
-                f"at most {MAX_CONTROLLER_ORDER + 1} coefficients (order <= "
-                f"{MAX_CONTROLLER_ORDER})",
+                f"at most {_L.MAX_CONTROLLER_ORDER + 1} coefficients (order <= "
+                f"{_L.MAX_CONTROLLER_ORDER})",
                 src("control.den"),
             )
         if len(num) > len(den):
@@ -1802,11 +1463,11 @@ def _check_control(table: Mapping[str, Any], dt: float | None, src: Any) -> None
     elif kind == "state_space":
         a, b, c = table["a"], table["b"], table["c"]
         n = len(a)
-        if n > MAX_CONTROLLER_ORDER or any(len(row) != n for row in a):
+        if n > _L.MAX_CONTROLLER_ORDER or any(len(row) != n for row in a):
             raise _fail(
                 "control.a",
                 a,
-                f"a square n x n matrix (rows of equal length n), n <= {MAX_CONTROLLER_ORDER}",
+                f"a square n x n matrix (rows of equal length n), n <= {_L.MAX_CONTROLLER_ORDER}",
                 src("control.a"),
             )
         for name, vector in (("control.b", b), ("control.c", c)):
@@ -1904,14 +1565,14 @@ def describe_schema() -> str:
         for key, sub in (field.fields or {}).items():
             add(f"{name}.{key}", sub, kind)
 
-    for key, field in TOP.items():
+    for key, field in schema().top.items():
         add(key, field)
-    for section in SECTIONS:
-        if section in PLAIN_SECTIONS:
-            for key, field in PLAIN_SECTIONS[section].items():
+    for section in schema().sections:
+        if section in schema().plain:
+            for key, field in schema().plain[section].items():
                 add(f"{section}.{key}", field)
         else:
-            tagged = TAGGED_SECTIONS[section]
+            tagged = schema().tagged[section]
             add(f"{section}.kind", tagged.kind_field())
             for kind, fields in tagged.kinds.items():
                 for key, field in fields.items():
