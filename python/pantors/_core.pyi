@@ -63,6 +63,18 @@ def transfer_functions(pantograph_json: str) -> str:
         pantors.errors.ConfigError: the pantograph parameters are invalid.
     """
 
+def schema_json() -> str:
+    """The configuration schema as JSON: every field's kind, default, range, unit and doc
+    (top level, each section and each kind of a tagged section), the limits of the rules
+    between fields, the controller inputs and the preset names."""
+
+def preset_json(name: str) -> str:
+    """A preset as the core parses it from its embedded TOML, as JSON.
+
+    Raises:
+        ConfigError: ``name`` is not a preset.
+    """
+
 def validate_config_json(config_json: str) -> str:
     """Validate a configuration and return it resolved (defaults filled in), as JSON.
 
