@@ -67,7 +67,7 @@ from __future__ import annotations
 from .model import (
     FloatArray as FloatArray,
     ComplexArray as ComplexArray,
-    MAX_MASSES as MAX_MASSES,
+    max_masses as max_masses,
     INPUTS,
     OUTPUTS,
     KINDS,

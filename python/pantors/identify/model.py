@@ -24,8 +24,11 @@ FloatArray = NDArray[np.float64]
 ComplexArray = NDArray[np.complex128]
 
 
-#: Largest chain (the same limit as the core's ``MAX_MASSES``).
-MAX_MASSES = 6
+def max_masses() -> int:
+    """Largest chain: the core's ``MAX_MASSES`` (from its configuration schema)."""
+    from .. import config
+
+    return int(config.schema().limits["MAX_MASSES"])
 
 
 #: Excitations: force on the strip, force on the frame, roof (base) motion.
@@ -43,12 +46,9 @@ KINDS: tuple[str, ...] = ("receptance", "accelerance")
 _UNITS = {"m": "kg", "k": "N/m", "c": "N s/m"}
 
 
-# Default starting models: the paper's Table 2 (3 masses) and the two-mass EN 50318
-# reference pantograph (the same values as the core's presets).
-_TEMPLATES: dict[int, tuple[list[float], list[float], list[float]]] = {
-    2: ([7.2, 15.0], [4200.0, 50.0], [10.0, 90.0]),
-    3: ([12.0, 5.0, 10.38], [32992.0, 14544.0, 611.85], [12.31, 0.11, 50.92]),
-}
+#: Default starting models: the pantographs of the presets, by number of masses (the
+#: paper's Table 2 has 3, the EN 50318 reference pantograph 2).
+_TEMPLATE_PRESETS: dict[int, str] = {2: "en50318", 3: "paper2013"}
 
 
 def _param_names(n: int) -> list[str]:
@@ -90,9 +90,9 @@ def _section_vector(section: Mapping[str, Any], where: str) -> tuple[int, FloatA
 
 
 def _check_n(n: Any, name: str) -> int:
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 1 <= n <= MAX_MASSES:
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 1 <= n <= max_masses():
         raise ModelError(
-            f"{name} = {n!r} is invalid: the chain model has 1 to {MAX_MASSES} masses", name
+            f"{name} = {n!r} is invalid: the chain model has 1 to {max_masses()} masses", name
         )
     return int(n)
 
@@ -117,8 +117,13 @@ def _params_from(params: Any, where: str = "params") -> tuple[int, FloatArray]:
 
 
 def _template(n: int) -> FloatArray:
-    if n in _TEMPLATES:
-        return np.concatenate([np.asarray(v, dtype=np.float64) for v in _TEMPLATES[n]])
+    if n in _TEMPLATE_PRESETS:
+        from .. import config
+
+        p = config.resolve_config(_TEMPLATE_PRESETS[n])["pantograph"]
+        return np.concatenate(
+            [np.asarray(p[k], dtype=np.float64) for k in ("masses", "stiffnesses", "dampings")]
+        )
     # Generic chain: 10 kg masses, springs stiffening towards the strip, a soft frame
     # suspension, light damping.
     m = np.full(n, 10.0)
@@ -306,7 +311,7 @@ def parse_model(text: str | int) -> int:
             break
     if not value.isdigit():
         raise ModelError(
-            f"model = {text!r} is invalid: '2mass' or '3mass' (1mass to {MAX_MASSES}mass)",
+            f"model = {text!r} is invalid: '2mass' or '3mass' (1mass to {max_masses()}mass)",
             "model",
         )
     return _check_n(int(value), "model")
