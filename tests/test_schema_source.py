@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import ast
 import json
-import math
 from pathlib import Path
 from typing import Any
 
@@ -20,6 +19,7 @@ import pytest
 import pantors
 from pantors import _native, config
 from pantors.errors import ConfigError
+from test_validation import same
 
 pytestmark = pytest.mark.core
 
@@ -151,20 +151,11 @@ def test_python_validation_follows_a_changed_core_schema(monkeypatch: pytest.Mon
     assert config.validate_config({})["wire"]["tension"] == 19600.0
 
 
-def same(a: Any, b: Any) -> bool:
-    if isinstance(a, dict) and isinstance(b, dict):
-        return a.keys() == b.keys() and all(same(a[k], b[k]) for k in a)
-    if isinstance(a, list) and isinstance(b, list):
-        return len(a) == len(b) and all(same(x, y) for x, y in zip(a, b, strict=True))
-    if isinstance(a, float) or isinstance(b, float):
-        return math.isclose(a, b, rel_tol=0.0, abs_tol=0.0)
-    return bool(a == b)
-
-
 @pytest.mark.parametrize("name", ["paper2013", "en50318"])
 def test_a_preset_is_the_same_in_both_languages(name: str) -> None:
     # Reference: the core's parse of the same TOML file (embedded in the core with
-    # include_str!, read by Python from pantors/presets): equal to the last bit.
+    # include_str!, read by Python from pantors/presets): equal to 1e-12 relative (floats
+    # are written and parsed as JSON by both).
     rust = json.loads(_native.core("preset_json").preset_json(name))
     py = json.loads(config.to_json(pantors.resolve_config(name)))
     assert same(py, rust), (py, rust)
