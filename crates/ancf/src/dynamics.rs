@@ -274,6 +274,81 @@ impl AlphaParameters {
         let beta_p = (1.0 - self.alpha_m) / (h * h * self.beta * (1.0 - self.alpha_f));
         (beta_p, self.gamma / (h * self.beta))
     }
+
+    /// The coefficients of a step of length `h`, s, for the per-coordinate formulas of
+    /// [`AlphaStep`].
+    pub fn step(&self, h: f64) -> AlphaStep {
+        let (beta_p, gamma_p) = self.iteration_coefficients(h);
+        AlphaStep {
+            alpha_m: self.alpha_m,
+            alpha_f: self.alpha_f,
+            h,
+            beta_p,
+            gamma_p,
+            inv_1am: 1.0 / (1.0 - self.alpha_m),
+            cq0: h * h * (0.5 - self.beta),
+            cq1: h * h * self.beta,
+            cv0: h * (1.0 - self.gamma),
+            cv1: h * self.gamma,
+        }
+    }
+}
+
+/// One generalized-α step of length `h` ([`AlphaParameters::step`]): the per-coordinate
+/// formulas of the predictor, the correction by a position increment and the averaged
+/// acceleration at the end of the step (module documentation). [`GeneralizedAlpha`] and the
+/// linearized stepper of `panto` both advance their coordinates with these, so that the
+/// two modes share one implementation of the scheme; the functions are `#[inline(always)]`
+/// so that a caller's loop over the coordinates vectorizes (also inside a function
+/// compiled for AVX2).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AlphaStep {
+    /// `α_m`.
+    pub alpha_m: f64,
+    /// `α_f`.
+    pub alpha_f: f64,
+    /// The step length h, s.
+    pub h: f64,
+    /// `β' = (1 − α_m)/(h²β(1 − α_f))`: `∂a_{n+1}/∂q_{n+1}`.
+    pub beta_p: f64,
+    /// `γ' = γ/(hβ)`: `∂v_{n+1}/∂q_{n+1}`.
+    pub gamma_p: f64,
+    /// `1/(1 − α_m)`.
+    inv_1am: f64,
+    /// `h²(½ − β)`, `h²β`.
+    cq0: f64,
+    cq1: f64,
+    /// `h(1 − γ)`, `hγ`.
+    cv0: f64,
+    cv1: f64,
+}
+
+impl AlphaStep {
+    /// The predictor of one coordinate (constant acceleration, `a_{n+1} = a_n`, hence
+    /// `ā_{n+1} = (a_n − α_m ā_n)/(1 − α_m)`): `(q*, v*)` from `(q_n, v_n, a_n, ā_n)`; the
+    /// predicted acceleration is `a_n`.
+    #[inline(always)]
+    pub fn predict(&self, q: f64, v: f64, a: f64, abar: f64) -> (f64, f64) {
+        let abar1 = (a - self.alpha_m * abar) * self.inv_1am;
+        (
+            q + self.h * v + self.cq0 * abar + self.cq1 * abar1,
+            v + self.cv0 * abar + self.cv1 * abar1,
+        )
+    }
+
+    /// The velocity and acceleration after a position increment `d` of the step's unknown:
+    /// `(v + γ'd, a + β'd)`.
+    #[inline(always)]
+    pub fn correct(&self, d: f64, v: f64, a: f64) -> (f64, f64) {
+        (v + self.gamma_p * d, a + self.beta_p * d)
+    }
+
+    /// The averaged acceleration at the end of the step, `ā_{n+1} = (α_f a_n + (1 − α_f)
+    /// a_{n+1} − α_m ā_n)/(1 − α_m)`.
+    #[inline(always)]
+    pub fn averaged_acceleration(&self, a: f64, a_new: f64, abar: f64) -> f64 {
+        (self.alpha_f * a + (1.0 - self.alpha_f) * a_new - self.alpha_m * abar) * self.inv_1am
+    }
 }
 
 /// The integrator's state and work arrays.
@@ -438,19 +513,11 @@ impl GeneralizedAlpha {
         modified: bool,
         step_index: usize,
     ) -> Result<usize> {
-        let AlphaParameters {
-            alpha_m: am,
-            alpha_f: af,
-            beta,
-            gamma,
-        } = self.alpha;
         let t1 = self.t + h;
-        let (beta_p, gamma_p) = self.alpha.iteration_coefficients(h);
-        let inv_1am = 1.0 / (1.0 - am);
-        let (cq0, cq1) = (h * h * (0.5 - beta), h * h * beta);
-        let (cv0, cv1) = (h * (1.0 - gamma), h * gamma);
-        // Predictor: constant acceleration, a_{n+1} = a_n, hence ā_{n+1} = (a_n − α_m ā_n)/(1 − α_m).
-        for ((((tq, tv), ta), (q, v)), (a, abar)) in self
+        let step = self.alpha.step(h);
+        let (beta_p, gamma_p) = (step.beta_p, step.gamma_p);
+        // Predictor: constant acceleration.
+        for ((((tq, tv), ta), (&q, &v)), (&a, &abar)) in self
             .tq
             .iter_mut()
             .zip(self.tv.iter_mut())
@@ -458,10 +525,8 @@ impl GeneralizedAlpha {
             .zip(self.q.iter().zip(&self.v))
             .zip(self.a.iter().zip(&self.abar))
         {
-            let abar1 = (a - am * abar) * inv_1am;
-            *tq = q + h * v + cq0 * abar + cq1 * abar1;
-            *tv = v + cv0 * abar + cv1 * abar1;
-            *ta = *a;
+            (*tq, *tv) = step.predict(q, v, a, abar);
+            *ta = a;
         }
         for &j in system.fixed_dofs() {
             self.ta[j] = 0.0;
@@ -535,8 +600,7 @@ impl GeneralizedAlpha {
                 .zip(self.ta.iter_mut())
             {
                 *tq += d;
-                *tv += gamma_p * d;
-                *ta += beta_p * d;
+                (*tv, *ta) = step.correct(d, *tv, *ta);
             }
             let dq = norm_inf(&self.r);
             prev = res;
@@ -557,13 +621,13 @@ impl GeneralizedAlpha {
         if eta.is_finite() {
             self.eta = eta;
         }
-        for ((tabar, a), (ta, abar)) in self
+        for ((tabar, &a), (&ta, &abar)) in self
             .tabar
             .iter_mut()
             .zip(&self.a)
             .zip(self.ta.iter().zip(&self.abar))
         {
-            *tabar = (af * a + (1.0 - af) * ta - am * abar) * inv_1am;
+            *tabar = step.averaged_acceleration(a, ta, abar);
         }
         std::mem::swap(&mut self.q, &mut self.tq);
         std::mem::swap(&mut self.v, &mut self.tv);

@@ -24,7 +24,7 @@ pub mod system;
 pub mod wire_system;
 
 pub use catenary::{Catenary, CatenaryBuildReport, CatenaryParams, WireSectionParams};
-pub use dynamics::{AlphaParameters, DynamicSettings, GeneralizedAlpha};
+pub use dynamics::{AlphaParameters, AlphaStep, DynamicSettings, GeneralizedAlpha};
 pub use element::{CableElement, CableSection};
 pub use error::{AncfError, Result};
 pub use irregularity::Irregularity;
