@@ -90,6 +90,27 @@ pub struct ContactState {
     pub(crate) slope_gradient: Vec8,
 }
 
+/// The point of the contact surface under a contact point ([`CoupledSystem::locate_contact`]):
+/// where it lies and the geometry that the contact force and its Jacobian need, in both
+/// modes (the nonlinear mode on the current wire, the linearized mode on the static one).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub(crate) struct ContactPoint {
+    /// Contact-point position x, m.
+    pub(crate) x: f64,
+    /// Element under the point (flexible track; 0 otherwise).
+    pub(crate) element: usize,
+    /// First global coordinate of that element.
+    pub(crate) first_dof: usize,
+    /// Surface height at x, m (−∞ without a contact surface).
+    pub(crate) height: f64,
+    /// Surface slope ∂z/∂x at x.
+    pub(crate) slope: f64,
+    /// Height gradient at fixed x on the element's coordinates.
+    pub(crate) gradient: Vec8,
+    /// Gradient of the slope `z'/x'` at fixed ξ on the element's coordinates.
+    pub(crate) slope_gradient: Vec8,
+}
+
 /// One pantograph of the train: its model, the car body under it and its controller.
 pub struct PantographUnit {
     /// The lumped pantograph.
@@ -463,7 +484,8 @@ impl CoupledSystem {
             u.strip_ref = q[u.offset];
             u.last = c;
             let body0 = u.body.eval(0.0);
-            let u0 = measured(u, q, &c, &body0);
+            let u0 = self.measured(k, q, &c, &body0);
+            let u = &mut self.units[k];
             u.controller.reset(u0, &body0);
             u.control_force = u.controller.force();
         }
@@ -491,32 +513,34 @@ impl CoupledSystem {
         Ok(q)
     }
 
-    /// Contact state of pantograph `k` for (t, q, v).
-    fn evaluate_contact(
-        &mut self,
-        k: usize,
-        t: f64,
+    /// Locates the point of the contact surface at position `x`, m, for the wire state `q`:
+    /// the element under it (searched from element `hint` along the nodes' current x), its
+    /// height, slope and their gradients. Both modes locate their contact points with this
+    /// (the linearized mode on the static state).
+    ///
+    /// # Errors
+    /// An internal error if the contact wire lacks the element found.
+    pub(crate) fn locate_contact(
+        &self,
+        x: f64,
         q: &[f64],
-        v: &[f64],
-    ) -> Result<ContactState, PantoError> {
-        let x = self.contact_position(k, t);
-        let strip = self.units[k].offset;
-        let hint = self.units[k].hint;
-        let speed = self.convective_speed();
-        let (z, zdot, slope, element, first_dof, gradient, slope_gradient) = match &self.track {
+        hint: usize,
+    ) -> Result<ContactPoint, PantoError> {
+        match &self.track {
             Track::Rigid(r) => {
-                let (z, s) = r.height(x);
-                (z, speed * s, s, 0, 0, Vec8::zeros(), Vec8::zeros())
+                let (height, slope) = r.height(x);
+                Ok(ContactPoint {
+                    x,
+                    height,
+                    slope,
+                    ..ContactPoint::default()
+                })
             }
-            Track::Free => (
-                f64::NEG_INFINITY,
-                0.0,
-                0.0,
-                0,
-                0,
-                Vec8::zeros(),
-                Vec8::zeros(),
-            ),
+            Track::Free => Ok(ContactPoint {
+                x,
+                height: f64::NEG_INFINITY,
+                ..ContactPoint::default()
+            }),
             Track::Flexible {
                 model,
                 contact_wire,
@@ -538,18 +562,12 @@ impl CoupledSystem {
                 })?;
                 let o = off + 4 * i;
                 let e = Vec8::from_column_slice(&q[o..o + 8]);
-                let ed = Vec8::from_column_slice(&v[o..o + 8]);
                 // The element was chosen by its nodes' current x, so the search succeeds
                 // inside the line; at the line's ends the point is clamped to the end node.
                 let xi = el
                     .find_xi_at_x(&e, x)
                     .unwrap_or(if x <= q[o] { 0.0 } else { 1.0 });
-                let (z, dzdx, g) = el.height_at_x(&e, xi);
-                let zdot = if self.static_mode || self.zero_contact_rate {
-                    0.0
-                } else {
-                    g.dot(&ed) + speed * dzdx
-                };
+                let (height, slope, gradient) = el.height_at_x(&e, xi);
                 // s = ∂(z'/x')/∂e at fixed ξ, for the convective term of the Jacobian.
                 let d = el.shape_ds(xi);
                 let (mut xp, mut zp) = (0.0, 0.0);
@@ -557,12 +575,55 @@ impl CoupledSystem {
                     xp += d[m] * e[2 * m];
                     zp += d[m] * e[2 * m + 1];
                 }
-                let mut sg = Vec8::zeros();
+                let mut slope_gradient = Vec8::zeros();
                 for m in 0..4 {
-                    sg[2 * m] = -zp * d[m] / (xp * xp);
-                    sg[2 * m + 1] = d[m] / xp;
+                    slope_gradient[2 * m] = -zp * d[m] / (xp * xp);
+                    slope_gradient[2 * m + 1] = d[m] / xp;
                 }
-                (z, zdot, dzdx, i, o, g, sg)
+                Ok(ContactPoint {
+                    x,
+                    element: i,
+                    first_dof: o,
+                    height,
+                    slope,
+                    gradient,
+                    slope_gradient,
+                })
+            }
+        }
+    }
+
+    /// Contact state of pantograph `k` for (t, q, v).
+    fn evaluate_contact(
+        &mut self,
+        k: usize,
+        t: f64,
+        q: &[f64],
+        v: &[f64],
+    ) -> Result<ContactState, PantoError> {
+        let x = self.contact_position(k, t);
+        let strip = self.units[k].offset;
+        let speed = self.convective_speed();
+        let point = self.locate_contact(x, q, self.units[k].hint)?;
+        let ContactPoint {
+            element,
+            first_dof,
+            height: z,
+            slope,
+            gradient,
+            slope_gradient,
+            ..
+        } = point;
+        let zdot = match &self.track {
+            Track::Rigid(_) => speed * slope,
+            Track::Free => 0.0,
+            Track::Flexible { .. } => {
+                if self.static_mode || self.zero_contact_rate {
+                    0.0
+                } else {
+                    let ed = Vec8::from_column_slice(&v[first_dof..first_dof + 8]);
+                    gradient.dot(&ed) + speed * slope
+                }
             }
         };
         let zero_rate = self.static_mode || self.zero_contact_rate;
@@ -588,7 +649,19 @@ impl CoupledSystem {
         })
     }
 
-    fn unit_forces(&self, k: usize, t: f64, q: &[f64], v: &[f64], f: &mut [f64]) {
+    /// Writes the forces of pantograph `k`'s chain on its masses into `f` at (q, v): the
+    /// springs and dampers between the masses, the frame spring and damper to the roof at
+    /// `body` (`None`: left out, the static mode on a contact surface) and the uplift (times
+    /// the load factor); no contact, no control. Both modes take the pantograph forces from
+    /// here (the linearized mode its constant part, at the static state with the roof at rest).
+    pub(crate) fn pantograph_forces(
+        &self,
+        k: usize,
+        q: &[f64],
+        v: &[f64],
+        body: Option<&BodyState>,
+        f: &mut [f64],
+    ) {
         let u = &self.units[k];
         let (o, np, p) = (u.offset, u.n, &u.params);
         for i in 0..np {
@@ -601,24 +674,128 @@ impl CoupledSystem {
             f[o + i + 1] -= s;
         }
         let frame = o + np - 1;
-        if !self.static_mode || !self.has_contact() {
-            let b = u.body.eval(t);
+        if let Some(b) = body {
             f[frame] += p.stiffnesses[np - 1] * (q[frame] - u.frame_ref - b.displacement)
                 + p.dampings[np - 1] * (v[frame] - b.velocity);
         }
         f[frame] -= self.load_factor * p.uplift(self.speed);
     }
-}
 
-/// The signal the unit's controller measures.
-pub(crate) fn measured(u: &Unit, q: &[f64], c: &ContactState, body: &BodyState) -> f64 {
-    match u.controller.input_signal() {
-        Some(MeasuredSignal::ContactForce) => c.force,
-        Some(MeasuredSignal::StripDisplacement) => q[u.offset] - u.strip_ref,
-        Some(MeasuredSignal::BodyDisplacement) => body.displacement,
-        Some(MeasuredSignal::BodyVelocity) => body.velocity,
-        Some(MeasuredSignal::BodyAcceleration) => body.acceleration,
-        None => 0.0,
+    /// Whether the frame spring to the roof acts (not in the static mode on a contact surface).
+    fn frame_spring_acts(&self) -> bool {
+        !self.static_mode || !self.has_contact()
+    }
+
+    /// Adds `ck·K + cv·C` of pantograph `k`'s chain (the Jacobians of
+    /// [`CoupledSystem::pantograph_forces`]) to `values` on the coupled pattern.
+    pub(crate) fn add_pantograph_jacobian(&self, k: usize, ck: f64, cv: f64, values: &mut [f64]) {
+        let u = &self.units[k];
+        let np = u.n;
+        let p = &u.params;
+        let pos = |a: usize, b: usize| u.pos[a * np + b];
+        for i in 0..np.saturating_sub(1) {
+            let cc = ck * p.stiffnesses[i] + cv * p.dampings[i];
+            values[pos(i, i)] += cc;
+            values[pos(i + 1, i + 1)] += cc;
+            values[pos(i, i + 1)] -= cc;
+            values[pos(i + 1, i)] -= cc;
+        }
+        if self.frame_spring_acts() {
+            values[pos(np - 1, np - 1)] += ck * p.stiffnesses[np - 1] + cv * p.dampings[np - 1];
+        }
+    }
+
+    /// The signal that pantograph `k`'s controller measures, with the strip at `strip`, m,
+    /// the contact force `contact_force`, N, and the roof at `body` (0 without a controller).
+    pub(crate) fn measured_signal(
+        &self,
+        k: usize,
+        strip: f64,
+        contact_force: f64,
+        body: &BodyState,
+    ) -> f64 {
+        let u = &self.units[k];
+        match u.controller.input_signal() {
+            Some(MeasuredSignal::ContactForce) => contact_force,
+            Some(MeasuredSignal::StripDisplacement) => strip - u.strip_ref,
+            Some(MeasuredSignal::BodyDisplacement) => body.displacement,
+            Some(MeasuredSignal::BodyVelocity) => body.velocity,
+            Some(MeasuredSignal::BodyAcceleration) => body.acceleration,
+            None => 0.0,
+        }
+    }
+
+    /// The measured signal of pantograph `k` in the state `q` with the contact state `c`.
+    fn measured(&self, k: usize, q: &[f64], c: &ContactState, body: &BodyState) -> f64 {
+        self.measured_signal(k, q[self.units[k].offset], c.force, body)
+    }
+
+    /// Pantograph `k`'s control force and its slope with respect to the measured signal
+    /// at the end of the step being solved, for the signal `m` and the roof at `body`
+    /// (the controller's trial, its committed state unchanged).
+    pub(crate) fn controller_trial(&self, k: usize, m: f64, body: &BodyState) -> (f64, f64) {
+        self.units[k].controller.trial(m, body)
+    }
+
+    /// Records the contact state of pantograph `k` at an accepted state (the recorded
+    /// channels, and the next contact search starts at its element).
+    fn set_contact(&mut self, k: usize, c: ContactState) {
+        let u = &mut self.units[k];
+        u.hint = c.element;
+        u.last = c;
+    }
+
+    /// Commits pantograph `k`'s controller at the end of an accepted step with the
+    /// measured signal `m` and the roof at `body`.
+    fn commit_controller(&mut self, k: usize, m: f64, body: &BodyState) {
+        let u = &mut self.units[k];
+        u.controller.commit(m, body);
+        u.control_force = u.controller.force();
+    }
+
+    /// Commits pantograph `k`'s state at the end of a step accepted outside the integrator
+    /// (the linearized mode): its contact state `c`, and its controller with the measured
+    /// signal `m` and the roof at `body`, as [`DynamicSystem::commit_step`] does.
+    pub(crate) fn commit_unit_state(
+        &mut self,
+        k: usize,
+        c: ContactState,
+        m: f64,
+        body: &BodyState,
+    ) {
+        self.set_contact(k, c);
+        self.commit_controller(k, m, body);
+    }
+
+    /// Pantograph `k`'s parameters.
+    pub(crate) fn pantograph(&self, k: usize) -> Option<&PantographParams> {
+        self.units.get(k).map(|u| &u.params)
+    }
+
+    /// The train speed, m/s.
+    pub(crate) fn speed(&self) -> f64 {
+        self.speed
+    }
+
+    /// The contact law's parameters.
+    pub(crate) fn contact_params(&self) -> ContactParams {
+        self.contact
+    }
+
+    /// First coordinate of the contact wire (0 without a flexible track).
+    pub(crate) fn contact_offset(&self) -> usize {
+        self.contact_offset
+    }
+
+    /// Nodes of the contact wire (0 without a flexible track).
+    pub(crate) fn n_contact_nodes(&self) -> usize {
+        match &self.track {
+            Track::Flexible {
+                model,
+                contact_wire,
+            } => model.node_positions(*contact_wire).map_or(0, <[f64]>::len),
+            Track::Rigid(_) | Track::Free => 0,
+        }
     }
 }
 
@@ -658,33 +835,33 @@ impl DynamicSystem for CoupledSystem {
         }
         let flexible = matches!(self.track, Track::Flexible { .. });
         for k in 0..self.units.len() {
-            self.unit_forces(k, t, q, v, f);
+            let body = self.frame_spring_acts().then(|| self.units[k].body.eval(t));
+            self.pantograph_forces(k, q, v, body.as_ref(), f);
             let c = self.evaluate_contact(k, t, q, v).map_err(to_ancf)?;
-            let u = &mut self.units[k];
+            let strip = self.units[k].offset;
             if c.active {
-                f[u.offset] += c.force;
+                f[strip] += c.force;
                 if flexible {
                     for j in 0..8 {
                         f[c.first_dof + j] -= c.force * c.gradient[j];
                     }
                 }
             }
-            u.hint = c.element;
-            u.last = c;
-            let frame = u.offset + u.n - 1;
+            self.set_contact(k, c);
+            let frame = strip + self.units[k].n - 1;
             if self.static_mode {
-                u.control_force = 0.0;
+                self.units[k].control_force = 0.0;
             } else {
-                let body = u.body.eval(t);
-                let m = measured(u, q, &c, &body);
+                let body = body.unwrap_or_else(|| self.units[k].body.eval(t));
+                let m = self.measured(k, q, &c, &body);
                 // At a committed time (the start, t = 0) the control force is the committed
                 // one; `trial` is the force at the end of a step that ends at t.
                 let fc = if self.committed_t.is_some_and(|tc| t <= tc) {
-                    u.controller.force()
+                    self.units[k].controller.force()
                 } else {
-                    u.controller.trial(m, &body).0
+                    self.controller_trial(k, m, &body).0
                 };
-                u.control_force = fc;
+                self.units[k].control_force = fc;
                 f[frame] -= fc;
             }
         }
@@ -715,20 +892,10 @@ impl DynamicSystem for CoupledSystem {
         let conv = ck * self.contact.damping * self.convective_speed();
         for k in 0..self.units.len() {
             let c = self.evaluate_contact(k, t, q, v).map_err(to_ancf)?;
+            self.add_pantograph_jacobian(k, ck, cv, values);
             let u = &self.units[k];
             let np = u.n;
-            let p = &u.params;
             let pos = |a: usize, b: usize| u.pos[a * np + b];
-            for i in 0..np.saturating_sub(1) {
-                let cc = ck * p.stiffnesses[i] + cv * p.dampings[i];
-                values[pos(i, i)] += cc;
-                values[pos(i + 1, i + 1)] += cc;
-                values[pos(i, i + 1)] -= cc;
-                values[pos(i + 1, i)] -= cc;
-            }
-            if !self.static_mode || !self.has_contact() {
-                values[pos(np - 1, np - 1)] += ck * p.stiffnesses[np - 1] + cv * p.dampings[np - 1];
-            }
             if c.active {
                 values[pos(0, 0)] += coef;
                 if flexible {
@@ -750,11 +917,11 @@ impl DynamicSystem for CoupledSystem {
             if !self.static_mode {
                 // Endogenous control: f_frame −= f_c(u), ∂f_c/∂u = slope.
                 let body = u.body.eval(t);
-                let m = measured(u, q, &c, &body);
+                let m = self.measured(k, q, &c, &body);
                 let slope = if self.committed_t.is_some_and(|tc| t <= tc) {
                     0.0
                 } else {
-                    u.controller.trial(m, &body).1
+                    self.controller_trial(k, m, &body).1
                 };
                 let frame = np - 1;
                 match u.controller.input_signal() {
@@ -835,15 +1002,11 @@ impl DynamicSystem for CoupledSystem {
         // so that the controller and the recorded channels see it.
         for k in 0..self.units.len() {
             if let Ok(c) = self.evaluate_contact(k, t, q, v) {
-                self.units[k].hint = c.element;
-                self.units[k].last = c;
+                self.set_contact(k, c);
             }
-        }
-        for u in &mut self.units {
-            let body = u.body.eval(t);
-            let m = measured(u, q, &u.last, &body);
-            u.controller.commit(m, &body);
-            u.control_force = u.controller.force();
+            let body = self.units[k].body.eval(t);
+            let m = self.measured(k, q, &self.units[k].last, &body);
+            self.commit_controller(k, m, &body);
         }
         self.committed_t = Some(t);
     }

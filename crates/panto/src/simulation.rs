@@ -332,7 +332,7 @@ impl Simulation {
         let (q, static_iterations, stagnations, stagnation_residual) =
             static_state(&mut system, &mut statics, config, &settings, interrupt)?;
         let stepper = if config.solver.linearized {
-            let mut l = LinearStepper::new(&mut system, &q, config.solver.settings())?;
+            let mut l = LinearStepper::new(&system, &q, config.solver.settings())?;
             l.set_max_passes(config.solver.max_active_set_passes);
             Stepper::Linear(Box::new(l))
         } else {
