@@ -81,13 +81,6 @@ pub struct ContactState {
     pub active: bool,
     /// Element in contact (flexible track).
     pub element: usize,
-    /// First global coordinate of that element.
-    pub(crate) first_dof: usize,
-    /// Height gradient at fixed x on the element's coordinates.
-    pub(crate) gradient: Vec8,
-    /// Gradient of the slope `z'/x'` at fixed ξ on the element's coordinates (the
-    /// convective part of the rate is `V` times the slope).
-    pub(crate) slope_gradient: Vec8,
 }
 
 /// The point of the contact surface under a contact point ([`CoupledSystem::locate_contact`]):
@@ -107,7 +100,8 @@ pub(crate) struct ContactPoint {
     pub(crate) slope: f64,
     /// Height gradient at fixed x on the element's coordinates.
     pub(crate) gradient: Vec8,
-    /// Gradient of the slope `z'/x'` at fixed ξ on the element's coordinates.
+    /// Gradient of the slope `z'/x'` at fixed ξ on the element's coordinates (the
+    /// convective part of the rate is `V` times the slope).
     pub(crate) slope_gradient: Vec8,
 }
 
@@ -124,52 +118,52 @@ pub struct PantographUnit {
 }
 
 /// A pantograph unit inside the coupled system.
-pub(crate) struct Unit {
-    pub(crate) params: PantographParams,
-    pub(crate) body: BodyExcitation,
-    pub(crate) controller: Controller,
-    pub(crate) distance: f64,
-    pub(crate) offset: usize,
-    pub(crate) n: usize,
+struct Unit {
+    params: PantographParams,
+    body: BodyExcitation,
+    controller: Controller,
+    distance: f64,
+    offset: usize,
+    n: usize,
     /// Positions of the unit's block (row-major n × n).
-    pub(crate) pos: Vec<usize>,
+    pos: Vec<usize>,
     /// For each unit row p and contact-wire coordinate j (relative to the wire's offset):
     /// positions of (p, j) and (j, p).
-    pub(crate) arrow_row: Vec<Vec<usize>>,
-    pub(crate) arrow_col: Vec<Vec<usize>>,
-    pub(crate) frame_ref: f64,
-    pub(crate) strip_ref: f64,
-    pub(crate) hint: usize,
-    pub(crate) last: ContactState,
-    pub(crate) control_force: f64,
+    arrow_row: Vec<Vec<usize>>,
+    arrow_col: Vec<Vec<usize>>,
+    frame_ref: f64,
+    strip_ref: f64,
+    hint: usize,
+    last: ContactState,
+    control_force: f64,
     /// `control_force` when a split step began (restored if the split fails).
-    pub(crate) saved_control_force: f64,
+    saved_control_force: f64,
 }
 
 /// The monolithic pantograph–wire system.
 pub struct CoupledSystem {
-    pub(crate) track: Track,
-    pub(crate) contact: ContactParams,
-    pub(crate) units: Vec<Unit>,
-    pub(crate) speed: f64,
-    pub(crate) x_start: f64,
-    pub(crate) n_wire: usize,
-    pub(crate) n_dofs: usize,
-    pub(crate) pattern: SparsityPattern,
-    pub(crate) mass: Vec<f64>,
-    pub(crate) fixed: Vec<usize>,
+    track: Track,
+    contact: ContactParams,
+    units: Vec<Unit>,
+    speed: f64,
+    x_start: f64,
+    n_wire: usize,
+    n_dofs: usize,
+    pattern: SparsityPattern,
+    mass: Vec<f64>,
+    fixed: Vec<usize>,
     /// Contact-wire element blocks: 64 positions per element (column-major).
-    pub(crate) element_pos: Vec<[usize; 64]>,
-    pub(crate) contact_offset: usize,
-    pub(crate) static_mode: bool,
+    element_pos: Vec<[usize; 64]>,
+    contact_offset: usize,
+    static_mode: bool,
     /// The contact rate is zero (static equilibria): set for every static solve.
-    pub(crate) zero_contact_rate: bool,
+    zero_contact_rate: bool,
     /// Time of the controllers' last committed state (set by [`CoupledSystem::set_reference`]
     /// and every commit): a force evaluation at that time uses the committed control force,
     /// not a step's trial force (which depends on the step length).
-    pub(crate) committed_t: Option<f64>,
-    pub(crate) load_factor: f64,
-    pub(crate) scale: f64,
+    committed_t: Option<f64>,
+    load_factor: f64,
+    scale: f64,
 }
 
 impl CoupledSystem {
@@ -443,7 +437,7 @@ impl CoupledSystem {
         }
         let zero = vec![0.0; q.len()];
         for k in 0..self.units.len() {
-            let z = self.evaluate_contact(k, 0.0, q, &zero)?.wire_height;
+            let z = self.evaluate_contact(k, 0.0, q, &zero)?.0.wire_height;
             let u = &self.units[k];
             let f = u.params.uplift(self.speed);
             let mut y = z + f / self.contact.stiffness;
@@ -476,7 +470,7 @@ impl CoupledSystem {
         let zero = vec![0.0; q.len()];
         let contact = self.has_contact();
         for k in 0..self.units.len() {
-            let c = self.evaluate_contact(k, 0.0, q, &zero)?;
+            let (c, _) = self.evaluate_contact(k, 0.0, q, &zero)?;
             let u = &mut self.units[k];
             if contact {
                 u.frame_ref = q[u.offset + u.n - 1];
@@ -593,14 +587,14 @@ impl CoupledSystem {
         }
     }
 
-    /// Contact state of pantograph `k` for (t, q, v).
+    /// Contact state of pantograph `k` for (t, q, v), and the point of the wire under it.
     fn evaluate_contact(
         &mut self,
         k: usize,
         t: f64,
         q: &[f64],
         v: &[f64],
-    ) -> Result<ContactState, PantoError> {
+    ) -> Result<(ContactState, ContactPoint), PantoError> {
         let x = self.contact_position(k, t);
         let strip = self.units[k].offset;
         let speed = self.convective_speed();
@@ -611,7 +605,6 @@ impl CoupledSystem {
             height: z,
             slope,
             gradient,
-            slope_gradient,
             ..
         } = point;
         let zdot = match &self.track {
@@ -634,7 +627,7 @@ impl CoupledSystem {
         };
         let raw = self.contact.stiffness * pen + self.contact.damping * rate;
         let active = self.has_contact() && pen > 0.0 && raw > 0.0;
-        Ok(ContactState {
+        let state = ContactState {
             x,
             wire_height: z,
             wire_height_rate: zdot,
@@ -643,10 +636,8 @@ impl CoupledSystem {
             force: if active { raw } else { 0.0 },
             active,
             element,
-            first_dof,
-            gradient,
-            slope_gradient,
-        })
+        };
+        Ok((state, point))
     }
 
     /// Writes the forces of pantograph `k`'s chain on its masses into `f` at (q, v): the
@@ -837,13 +828,13 @@ impl DynamicSystem for CoupledSystem {
         for k in 0..self.units.len() {
             let body = self.frame_spring_acts().then(|| self.units[k].body.eval(t));
             self.pantograph_forces(k, q, v, body.as_ref(), f);
-            let c = self.evaluate_contact(k, t, q, v).map_err(to_ancf)?;
+            let (c, point) = self.evaluate_contact(k, t, q, v).map_err(to_ancf)?;
             let strip = self.units[k].offset;
             if c.active {
                 f[strip] += c.force;
                 if flexible {
                     for j in 0..8 {
-                        f[c.first_dof + j] -= c.force * c.gradient[j];
+                        f[point.first_dof + j] -= c.force * point.gradient[j];
                     }
                 }
             }
@@ -891,7 +882,7 @@ impl DynamicSystem for CoupledSystem {
         // ∂f_1/∂e = −(coef·g + conv·s): the convective part of the rate, V·z'(e).
         let conv = ck * self.contact.damping * self.convective_speed();
         for k in 0..self.units.len() {
-            let c = self.evaluate_contact(k, t, q, v).map_err(to_ancf)?;
+            let (c, point) = self.evaluate_contact(k, t, q, v).map_err(to_ancf)?;
             self.add_pantograph_jacobian(k, ck, cv, values);
             let u = &self.units[k];
             let np = u.n;
@@ -899,9 +890,9 @@ impl DynamicSystem for CoupledSystem {
             if c.active {
                 values[pos(0, 0)] += coef;
                 if flexible {
-                    let rel = c.first_dof - self.contact_offset;
-                    let g = &c.gradient;
-                    let w = coef * g + conv * c.slope_gradient;
+                    let rel = point.first_dof - self.contact_offset;
+                    let g = &point.gradient;
+                    let w = coef * g + conv * point.slope_gradient;
                     for j in 0..8 {
                         values[u.arrow_row[0][rel + j]] -= w[j];
                         values[u.arrow_col[0][rel + j]] -= coef * g[j];
@@ -932,10 +923,10 @@ impl DynamicSystem for CoupledSystem {
                         // u = f_1: ∂u/∂q = k_c·G, ∂u/∂v = c_c·G with G = [1 (strip); −g (wire)].
                         values[pos(frame, 0)] -= slope * coef;
                         if flexible {
-                            let rel = c.first_dof - self.contact_offset;
+                            let rel = point.first_dof - self.contact_offset;
                             for j in 0..8 {
-                                values[u.arrow_row[frame][rel + j]] +=
-                                    slope * (coef * c.gradient[j] + conv * c.slope_gradient[j]);
+                                values[u.arrow_row[frame][rel + j]] += slope
+                                    * (coef * point.gradient[j] + conv * point.slope_gradient[j]);
                             }
                         }
                     }
@@ -1001,7 +992,7 @@ impl DynamicSystem for CoupledSystem {
         // and without a new force evaluation: renew the contact state at the accepted state,
         // so that the controller and the recorded channels see it.
         for k in 0..self.units.len() {
-            if let Ok(c) = self.evaluate_contact(k, t, q, v) {
+            if let Ok((c, _)) = self.evaluate_contact(k, t, q, v) {
                 self.set_contact(k, c);
             }
             let body = self.units[k].body.eval(t);

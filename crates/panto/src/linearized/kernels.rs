@@ -6,27 +6,40 @@ use super::{Column, TRIM};
 use crate::error::PantoError;
 use ancf::AlphaStep;
 
-/// Sparse vector with at most 18 entries (two elements, strip and frame).
+/// A short sparse vector: at most `N` entries `val[m]` at `idx[m]`, `m < n` (entries
+/// beyond `N` are dropped; the callers' counts stay below it).
 #[derive(Clone, Copy)]
-pub(super) struct SVec {
-    pub(super) idx: [usize; 18],
-    pub(super) val: [f64; 18],
+pub(super) struct Sparse<const N: usize> {
+    pub(super) idx: [usize; N],
+    pub(super) val: [f64; N],
     pub(super) n: usize,
 }
 
-impl SVec {
+/// The gradient `w` of a functional: at most 18 entries (two elements, strip and frame).
+pub(super) type SVec = Sparse<18>;
+
+/// `u = Σ val·column idx` in terms of cached columns: at most 10 (an element, strip, frame).
+pub(super) type UVec = Sparse<10>;
+
+impl<const N: usize> Sparse<N> {
     pub(super) const fn new() -> Self {
         Self {
-            idx: [0; 18],
-            val: [0.0; 18],
+            idx: [0; N],
+            val: [0.0; N],
             n: 0,
         }
     }
     pub(super) fn push(&mut self, i: usize, v: f64) {
-        if self.n < 18 {
+        if self.n < N {
             self.idx[self.n] = i;
             self.val[self.n] = v;
             self.n += 1;
+        }
+    }
+    /// [`Sparse::push`], skipping a zero.
+    pub(super) fn push_nonzero(&mut self, i: usize, v: f64) {
+        if v != 0.0 {
+            self.push(i, v);
         }
     }
     pub(super) fn dot(&self, x: &[f64]) -> f64 {
@@ -36,31 +49,6 @@ impl SVec {
         (0..self.n)
             .map(|k| self.val[k] * (a[self.idx[k]] - b[self.idx[k]]))
             .sum()
-    }
-}
-
-/// `u = Σ coef·e_col` in terms of cached columns (at most 10: an element, strip, frame).
-#[derive(Clone, Copy)]
-pub(super) struct UVec {
-    pub(super) col: [usize; 10],
-    pub(super) coef: [f64; 10],
-    pub(super) n: usize,
-}
-
-impl UVec {
-    pub(super) const fn new() -> Self {
-        Self {
-            col: [0; 10],
-            coef: [0.0; 10],
-            n: 0,
-        }
-    }
-    pub(super) fn push(&mut self, c: usize, v: f64) {
-        if self.n < 10 && v != 0.0 {
-            self.col[self.n] = c;
-            self.coef[self.n] = v;
-            self.n += 1;
-        }
     }
 }
 

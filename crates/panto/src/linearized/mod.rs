@@ -65,6 +65,19 @@
 //! with the changed set (no back-substitution, except a link's first column) until nothing
 //! changes.
 //!
+//! # One stepping path
+//! The linearized mode shares its pieces with the nonlinear mode and goes through the
+//! methods of [`CoupledSystem`], never its fields: the contact search
+//! (`CoupledSystem::locate_contact`, here on the static state), the pantograph forces and
+//! their Jacobians (`CoupledSystem::pantograph_forces`,
+//! `CoupledSystem::add_pantograph_jacobian`, for `f₀`, `K` and `C`), the measured signal
+//! and the controller's trial (`CoupledSystem::measured_signal`,
+//! `CoupledSystem::controller_trial`) and the commit of an accepted step
+//! (`CoupledSystem::commit_unit_state`); the generalized-α predictor, correction and
+//! averaged acceleration are [`ancf::AlphaStep`]'s, as in [`ancf::GeneralizedAlpha`]. The
+//! module holds the model and its build; `stepper.rs` the time step, `kernels.rs` its
+//! kernels.
+//!
 //! # Initial state
 //! The run starts at `x = v = 0` on the static state. The pantograph masses (diagonal mass)
 //! get their consistent initial accelerations; the wire's residual at `q_s` is below the

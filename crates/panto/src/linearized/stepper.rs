@@ -112,7 +112,7 @@ impl LinearStepper {
             let kk = kc + gp * cc;
             w.push(u.strip, kk);
             p.push(u.strip, 1.0);
-            uu.push(u.strip_col, 1.0);
+            uu.push_nonzero(u.strip_col, 1.0);
             if self.flexible {
                 let geo = &u.geo;
                 let node0 = geo.element;
@@ -125,7 +125,7 @@ impl LinearStepper {
                     w.push(dof, -kk * g - cc * v_train * geo.slope_gradient[j]);
                     p.push(dof, -g);
                     if let Some(col) = self.node_column(k, node0 + j / 4, j % 4) {
-                        uu.push(col, -g);
+                        uu.push_nonzero(col, -g);
                     }
                 }
             }
@@ -166,7 +166,7 @@ impl LinearStepper {
                 _ => {}
             }
             let mut uu = UVec::new();
-            uu.push(u.frame_col, -1.0);
+            uu.push_nonzero(u.frame_col, -1.0);
             self.terms.push(Term {
                 kind: Kind::Control(k),
                 theta_star,
@@ -193,7 +193,7 @@ impl LinearStepper {
             }
             let n_star = lin.preload + lin.stiffness * (link.delta_s + gx) + lin.damping * gv;
             let mut uu = UVec::new();
-            uu.push(link.col, f64::from(link.sigma));
+            uu.push_nonzero(link.col, f64::from(link.sigma));
             self.terms.push(Term {
                 kind: Kind::Link(l),
                 theta_star: n_star,
@@ -208,8 +208,8 @@ impl LinearStepper {
     fn w_dot_z(&self, w: &SVec, u: &UVec) -> f64 {
         let mut s = 0.0;
         for m in 0..u.n {
-            let col = &self.columns[u.col[m]].data;
-            s += u.coef[m] * w.dot(col);
+            let col = &self.columns[u.idx[m]].data;
+            s += u.val[m] * w.dot(col);
         }
         s
     }
@@ -258,7 +258,7 @@ impl LinearStepper {
         for (a, &i) in self.solved.iter().enumerate() {
             let t = &self.terms[i];
             for m in 0..t.u.n {
-                self.coef[t.u.col[m]] += t.u.coef[m] * self.theta[a];
+                self.coef[t.u.idx[m]] += t.u.val[m] * self.theta[a];
             }
         }
         for (c, col) in self.columns.iter().enumerate() {
@@ -498,9 +498,6 @@ impl LinearStepper {
                 force: force.max(0.0),
                 active,
                 element: geo.element,
-                first_dof: geo.first_dof,
-                gradient: geo.gradient,
-                slope_gradient: geo.slope_gradient,
             };
             let m = match u.endogenous {
                 Some(_) => self.measured_with(sys, k, force.max(0.0), active),
