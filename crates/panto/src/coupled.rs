@@ -83,6 +83,29 @@ pub struct ContactState {
     pub element: usize,
 }
 
+impl ContactState {
+    /// The state at `point` with the wire's `[height, rate, slope]` there, the penetration,
+    /// m, the force, N, and whether the contact is active.
+    pub(crate) fn at(
+        point: &ContactPoint,
+        [wire_height, wire_height_rate, wire_slope]: [f64; 3],
+        penetration: f64,
+        force: f64,
+        active: bool,
+    ) -> Self {
+        Self {
+            x: point.x,
+            wire_height,
+            wire_height_rate,
+            wire_slope,
+            penetration,
+            force,
+            active,
+            element: point.element,
+        }
+    }
+}
+
 /// The point of the contact surface under a contact point ([`CoupledSystem::locate_contact`]):
 /// where it lies and the geometry that the contact force and its Jacobian need, in both
 /// modes (the nonlinear mode on the current wire, the linearized mode on the static one).
@@ -600,7 +623,6 @@ impl CoupledSystem {
         let speed = self.convective_speed();
         let point = self.locate_contact(x, q, self.units[k].hint)?;
         let ContactPoint {
-            element,
             first_dof,
             height: z,
             slope,
@@ -625,19 +647,17 @@ impl CoupledSystem {
         } else {
             (f64::NEG_INFINITY, 0.0)
         };
-        let raw = self.contact.stiffness * pen + self.contact.damping * rate;
+        let raw = self.contact_law(pen, rate);
         let active = self.has_contact() && pen > 0.0 && raw > 0.0;
-        let state = ContactState {
-            x,
-            wire_height: z,
-            wire_height_rate: zdot,
-            wire_slope: slope,
-            penetration: pen,
-            force: if active { raw } else { 0.0 },
-            active,
-            element,
-        };
+        let force = if active { raw } else { 0.0 };
+        let state = ContactState::at(&point, [z, zdot, slope], pen, force, active);
         Ok((state, point))
+    }
+
+    /// The penalty law of the contact (paper eq. 1) before its switch: `k_c·δ + c_c·δ̇` for
+    /// the penetration `δ`, m, and its rate `δ̇`, m/s (both modes).
+    pub(crate) fn contact_law(&self, penetration: f64, rate: f64) -> f64 {
+        self.contact.stiffness * penetration + self.contact.damping * rate
     }
 
     /// Writes the forces of pantograph `k`'s chain on its masses into `f` at (q, v): the

@@ -649,7 +649,14 @@ impl LinearStepper {
         let c = &mut self.columns[col];
         c.data.iter_mut().for_each(|v| *v = 0.0);
         c.data[j] = 1.0;
-        self.factor.solve_column(&mut c.data, j)?;
+        self.solve_column(col, j)
+    }
+
+    /// Solves pool column `col` in place (its right-hand side, zero before `start`, set)
+    /// and trims it.
+    fn solve_column(&mut self, col: usize, start: usize) -> Result<(), PantoError> {
+        let c = &mut self.columns[col];
+        self.factor.solve_column(&mut c.data, start)?;
         self.stats.back_substitutions += 1;
         self.stats.column_solves += 1;
         trim(c);
@@ -669,10 +676,7 @@ impl LinearStepper {
             c.data[j] += g;
         }
         let start = link.lin.dofs.iter().copied().min().unwrap_or(0);
-        self.factor.solve_column(&mut c.data, start)?;
-        self.stats.back_substitutions += 1;
-        self.stats.column_solves += 1;
-        trim(c);
+        self.solve_column(col, start)?;
         self.links[l].col_ready = true;
         Ok(())
     }

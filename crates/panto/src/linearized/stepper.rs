@@ -130,7 +130,7 @@ impl LinearStepper {
                 }
             }
             let [_, _, _, pen, rate] = self.contact_kinematics(k, &self.xs, &self.vs);
-            let raw = kc * pen + cc * rate;
+            let raw = sys.contact_law(pen, rate);
             let active = u.contact_active;
             let um = &mut self.units[k];
             um.pen_star = pen;
@@ -484,21 +484,11 @@ impl LinearStepper {
             let u = &self.units[k];
             let active = self.contact_enabled && u.contact_active;
             let force = if active {
-                self.contact_k * pen + self.contact_c * rate
+                sys.contact_law(pen, rate)
             } else {
                 0.0
             };
-            let geo = u.geo;
-            let contact = ContactState {
-                x: geo.x,
-                wire_height: z,
-                wire_height_rate: zdot,
-                wire_slope: slope,
-                penetration: pen,
-                force: force.max(0.0),
-                active,
-                element: geo.element,
-            };
+            let contact = ContactState::at(&u.geo, [z, zdot, slope], pen, force.max(0.0), active);
             let m = match u.endogenous {
                 Some(_) => self.measured_with(sys, k, force.max(0.0), active),
                 None => 0.0,
