@@ -296,3 +296,43 @@ fn increment_test_matches_the_residual_test() {
     assert!(diff < 1e-7, "difference {diff:e} m");
     assert!(s_inc.residual_evaluations < s_ref.residual_evaluations);
 }
+
+/// The per-coordinate formulas of one generalized-α step (`AlphaStep`, used by
+/// `GeneralizedAlpha` and by panto's linearized stepper) satisfy the scheme's relations: a
+/// position increment `d` on the predictor, with the corrected velocity and acceleration and
+/// the averaged acceleration at the end of the step, gives
+/// `q₁ = q + h·v + h²(½ − β)·ā + h²β·ā₁`, `v₁ = v + h(1 − γ)·ā + hγ·ā₁` and
+/// `(1 − α_m)·ā₁ + α_m·ā = (1 − α_f)·a₁ + α_f·a`.
+#[test]
+fn alpha_step_formulas_satisfy_the_scheme() {
+    for rho in [0.0, 0.5, 0.8, 1.0] {
+        let alpha = ancf::AlphaParameters::new(rho);
+        let h = 1e-3;
+        let step = alpha.step(h);
+        assert_eq!((step.beta_p, step.gamma_p), alpha.iteration_coefficients(h));
+        let (q, v, a, abar) = (0.3, -1.2, 40.0, 35.0);
+        let (qs, vs) = step.predict(q, v, a, abar);
+        for d in [0.0, 1e-6, -3e-5] {
+            let q1 = qs + d;
+            let (v1, a1) = step.correct(d, vs, a);
+            let abar1 = step.averaged_acceleration(a, a1, abar);
+            let (beta, gamma) = (alpha.beta, alpha.gamma);
+            let q_ref = q + h * v + h * h * (0.5 - beta) * abar + h * h * beta * abar1;
+            let v_ref = v + h * (1.0 - gamma) * abar + h * gamma * abar1;
+            assert!(
+                (q1 - q_ref).abs() <= 1e-15,
+                "rho {rho}, d {d}: q {q1} vs {q_ref}"
+            );
+            assert!(
+                (v1 - v_ref).abs() <= 1e-12,
+                "rho {rho}, d {d}: v {v1} vs {v_ref}"
+            );
+            let lhs = (1.0 - alpha.alpha_m) * abar1 + alpha.alpha_m * abar;
+            let rhs = (1.0 - alpha.alpha_f) * a1 + alpha.alpha_f * a;
+            assert!(
+                (lhs - rhs).abs() <= 1e-9,
+                "rho {rho}, d {d}: {lhs} vs {rhs}"
+            );
+        }
+    }
+}
