@@ -7,8 +7,9 @@
 //!
 //! Units are SI throughout; `x` runs along the track, `z` is vertical, positive up.
 
-pub mod band_ldl;
-pub mod banded;
+pub mod band;
+pub use band::ldl as band_ldl;
+pub use band::lu as banded;
 pub mod catenary;
 pub mod dynamics;
 pub mod element;

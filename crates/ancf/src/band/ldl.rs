@@ -14,20 +14,23 @@
 //! a non-positive pivot or an unsymmetric matrix is reported as `None`, and the caller then
 //! uses the general sparse LU.
 
+use super::{half_bandwidths, prefer_rcm, reverse_cuthill_mckee, sweep_columns, BandStorage};
+
 /// Largest half-bandwidth for which the band solver is used.
 const MAX_BW: usize = 64;
 
 /// `LDLᵀ` of a symmetric positive definite band matrix in a bandwidth-reducing ordering.
 pub struct BandLdl {
     n: usize,
+    /// Half-bandwidth padded to a multiple of 8 (`kl = ku` of the storage).
     bw: usize,
     /// `perm[new] = old`; `None` for the identity.
     perm: Option<Vec<usize>>,
-    /// Column storage of `L`: `lc[j·bw + k − 1] = L[j + k, j]`.
-    lc: Vec<f64>,
-    /// Row storage of `L`: `lr[i·bw + k − 1] = L[i, i − k]`.
-    lr: Vec<f64>,
-    dinv: Vec<f64>,
+    /// The factor in the shared band layout ([`BandStorage`], `kl = ku = bw`): `L` by
+    /// columns in the lower block (`lc[j·bw + k − 1] = L[j + k, j]`), `Lᵀ` by columns, that
+    /// is `L` by rows, in the upper block (`lr[i·bw + bw − k] = L[i, i − k]`), `1/D` on the
+    /// diagonal; zeros beyond the true half-bandwidth.
+    f: BandStorage,
     /// Work vector in the band ordering, padded by `bw` on both sides.
     work: Vec<f64>,
     /// Use the portable kernels even where the CPU has AVX2 and FMA (set by the tests, so
@@ -40,26 +43,30 @@ impl BandLdl {
     /// returns `None` if it is not symmetric, not positive definite, or too wide a band.
     pub fn new(n: usize, row_ptr: &[usize], col_idx: &[usize], vals: &[f64]) -> Option<Self> {
         let natural_bw = bandwidth(n, row_ptr, col_idx, None);
-        // The ordering of both band solvers (`banded`'s reverse Cuthill–McKee with
-        // George–Liu start vertices); a diagonal entry is a self-loop, which it skips.
-        let p = crate::banded::reverse_cuthill_mckee(row_ptr, col_idx);
+        // The ordering of both band solvers (reverse Cuthill–McKee with George–Liu start
+        // vertices, kept only when it narrows the band); a diagonal entry is a self-loop,
+        // which it skips.
+        let p = reverse_cuthill_mckee(row_ptr, col_idx);
         let mut ip = vec![0usize; n];
         for (new, &old) in p.iter().enumerate() {
             ip[old] = new;
         }
         let rcm_bw = bandwidth(n, row_ptr, col_idx, Some(&ip));
-        let (perm, iperm, bw) = if natural_bw <= rcm_bw {
-            (None, None, natural_bw)
-        } else {
+        let (perm, iperm, bw) = if prefer_rcm((natural_bw, natural_bw), (rcm_bw, rcm_bw)) {
             (Some(p), Some(ip), rcm_bw)
+        } else {
+            (None, None, natural_bw)
         };
         if bw > MAX_BW {
             return None;
         }
         let map = |i: usize| iperm.as_ref().map_or(i, |ip| ip[i]);
-        // Dense lower band: ab[i·(bw+1) + (i − j)] = A[i, j] for 0 ≤ i − j ≤ bw.
-        let w = bw + 1;
-        let mut ab = vec![0.0; n * w];
+        // The band padded to a multiple of 8 (fixed-length inner loops of the sweeps).
+        let bp = bw.div_ceil(8).max(1) * 8;
+        let mut f = BandStorage::new(n, bp, bp, 0)?;
+        // The lower triangle, mirrored: A[i, j] (i ≥ j) in the slot of (j, i), so that the
+        // upper block holds the rows of the lower triangle and the factorization below
+        // runs along contiguous rows.
         let mut max_abs = 0.0_f64;
         for r in 0..n {
             for k in row_ptr[r]..row_ptr[r + 1] {
@@ -68,7 +75,8 @@ impl BandLdl {
                 max_abs = max_abs.max(v.abs());
                 let (i, j) = (map(r), map(c));
                 if i >= j {
-                    ab[i * w + (i - j)] += v;
+                    let s = f.slot(j, i)?;
+                    f.data_mut()[s] += v;
                 }
             }
         }
@@ -89,46 +97,41 @@ impl BandLdl {
                 }
             }
         }
-        // Band LDLᵀ in place: ab[i·w + (i − j)] becomes L[i, j] (j < i) and D[i] (j = i).
+        // Band LDLᵀ in place, row-oriented (dot products along the rows of L in the upper
+        // block): row i of L at `upper[i·bp + bp − (i − j)] = L[i, j]`, `diag[j] = D[j]`.
+        let (diag, lower, upper, _) = f.parts_mut();
+        let at = |i: usize, j: usize| i * bp + bp - (i - j);
         for j in 0..n {
-            for i in j..(j + w).min(n) {
-                let mut s = ab[i * w + (i - j)];
+            for i in j..(j + bw + 1).min(n) {
+                let mut s = if i == j { diag[j] } else { upper[at(i, j)] };
                 let k0 = i.saturating_sub(bw);
                 for k in k0..j {
-                    s -= ab[i * w + (i - k)] * ab[j * w + (j - k)] * ab[k * w];
+                    s -= upper[at(i, k)] * upper[at(j, k)] * diag[k];
                 }
                 if i == j {
                     if !(s.is_finite() && s > 1e-14 * max_abs) {
                         return None;
                     }
-                    ab[j * w] = s;
+                    diag[j] = s;
                 } else {
-                    ab[i * w + (i - j)] = s / ab[j * w];
+                    upper[at(i, j)] = s / diag[j];
                 }
             }
         }
-        // Solve storage with the band padded to a multiple of 8 (fixed-length inner loops).
-        let bp = bw.div_ceil(8).max(1) * 8;
-        let mut lc = vec![0.0; n * bp];
-        let mut lr = vec![0.0; n * bp];
-        let mut dinv = vec![0.0; n];
+        // The columns of L (the lower block) and 1/D.
         for i in 0..n {
-            dinv[i] = 1.0 / ab[i * w];
+            diag[i] = 1.0 / diag[i];
             for k in 1..=bw.min(i) {
-                let l = ab[i * w + k];
-                // lr[i·bp + bp − k] = L[i, i − k]: row i's entries in ascending column order.
-                lr[i * bp + bp - k] = l;
-                lc[(i - k) * bp + k - 1] = l;
+                lower[(i - k) * bp + k - 1] = upper[at(i, i - k)];
             }
         }
+        let work = super::zeros(n.checked_add(2 * bp)?)?;
         Some(Self {
             n,
             bw: bp,
             perm,
-            lc,
-            lr,
-            dinv,
-            work: vec![0.0; n + 2 * bp],
+            f,
+            work,
             portable: false,
         })
     }
@@ -169,7 +172,7 @@ impl BandLdl {
             z[..8].iter_mut().for_each(|v| *v = 0.0);
             z[8 + n..].iter_mut().for_each(|v| *v = 0.0);
             // SAFETY: the CPU supports FMA and AVX2 (checked just above).
-            unsafe { sweeps8_fma(n, &self.lc, &self.lr, &self.dinv, z) };
+            unsafe { sweeps8_fma(n, self.f.lower(), self.f.upper(), self.f.diag(), z) };
             return true;
         }
         false
@@ -198,7 +201,16 @@ impl BandLdl {
             self.work.iter_mut().for_each(|v| *v = 0.0);
             self.work[8..8 + n].copy_from_slice(b);
             // SAFETY: the CPU supports FMA and AVX2 (checked just above).
-            unsafe { local_sweeps8_fma(n, &self.lc, &self.lr, &self.dinv, &mut self.work, start) };
+            unsafe {
+                local_sweeps8_fma(
+                    n,
+                    self.f.lower(),
+                    self.f.upper(),
+                    self.f.diag(),
+                    &mut self.work,
+                    start,
+                )
+            };
             b.copy_from_slice(&self.work[8..8 + n]);
             return;
         }
@@ -229,19 +241,47 @@ impl BandLdl {
             && std::arch::is_x86_feature_detected!("avx2")
         {
             // SAFETY: the CPU supports FMA and AVX2 (checked just above).
-            unsafe { sweeps8_fma(n, &self.lc, &self.lr, &self.dinv, &mut self.work) };
+            unsafe {
+                sweeps8_fma(
+                    n,
+                    self.f.lower(),
+                    self.f.upper(),
+                    self.f.diag(),
+                    &mut self.work,
+                )
+            };
             self.scatter(b);
             return;
         }
         #[cfg(target_arch = "x86_64")]
         if !self.portable && std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU supports AVX2 (checked just above).
-            unsafe { sweeps_avx2::<B>(n, &self.lc, &self.lr, &self.dinv, &mut self.work) };
+            unsafe {
+                sweeps_avx2::<B>(
+                    n,
+                    self.f.lower(),
+                    self.f.upper(),
+                    self.f.diag(),
+                    &mut self.work,
+                )
+            };
         } else {
-            sweeps::<B>(n, &self.lc, &self.lr, &self.dinv, &mut self.work);
+            sweeps::<B>(
+                n,
+                self.f.lower(),
+                self.f.upper(),
+                self.f.diag(),
+                &mut self.work,
+            );
         }
         #[cfg(not(target_arch = "x86_64"))]
-        sweeps::<B>(n, &self.lc, &self.lr, &self.dinv, &mut self.work);
+        sweeps::<B>(
+            n,
+            self.f.lower(),
+            self.f.upper(),
+            self.f.diag(),
+            &mut self.work,
+        );
         self.scatter(b);
     }
 
@@ -282,28 +322,9 @@ impl BandLdl {
             }
             None => z[bw..bw + n].copy_from_slice(b),
         }
-        // Forward: z_i −= L[i, j]·z_j, column by column.
-        for j in 0..n {
-            let zj = z[bw + j];
-            if zj != 0.0 {
-                let col = &self.lc[j * bw..(j + 1) * bw];
-                let dst = &mut z[bw + j + 1..bw + j + 1 + bw];
-                for (d, &l) in dst.iter_mut().zip(col) {
-                    *d -= l * zj;
-                }
-            }
-        }
-        for (zi, &d) in z[bw..bw + n].iter_mut().zip(&self.dinv) {
-            *zi *= d;
-        }
-        // Backward: z_j −= L[i, j]·x_i, row by row from the end; row[m] = L[i, i − bw + m].
-        for i in (0..n).rev() {
-            let xi = z[bw + i];
-            let row = &self.lr[i * bw..(i + 1) * bw];
-            for (d, &l) in z[i..i + bw].iter_mut().zip(row) {
-                *d -= l * xi;
-            }
-        }
+        // The column-oriented sweeps shared with the bordered LU (its lower block is L by
+        // columns, its upper block Lᵀ by columns), skipping nothing but exact zeros.
+        sweep_columns(self.f.as_band_ref(), &mut z[bw..bw + n], 0, 0.0);
         match &self.perm {
             Some(p) => {
                 for (i, &o) in p.iter().enumerate() {
@@ -315,16 +336,19 @@ impl BandLdl {
     }
 }
 
-/// Half-bandwidth of a CSR pattern under an ordering (`iperm[old] = new`).
+/// Half-bandwidth of a CSR pattern under an ordering (`iperm[old] = new`): the larger of
+/// the shared [`half_bandwidths`].
 fn bandwidth(n: usize, row_ptr: &[usize], col_idx: &[usize], iperm: Option<&[usize]>) -> usize {
-    let map = |i: usize| iperm.map_or(i, |ip| ip[i]);
-    let mut bw = 0;
-    for r in 0..n {
-        for &c in &col_idx[row_ptr[r]..row_ptr[r + 1]] {
-            bw = bw.max(map(r).abs_diff(map(c)));
+    let identity: Vec<usize>;
+    let pos = match iperm {
+        Some(ip) => ip,
+        None => {
+            identity = (0..n).collect();
+            &identity
         }
-    }
-    bw
+    };
+    let (below, above) = half_bandwidths(row_ptr, col_idx, pos);
+    below.max(above)
 }
 
 /// `y = M·p + C·s` for two matrices stored by diagonals in a band ordering.

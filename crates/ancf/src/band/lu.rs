@@ -94,6 +94,9 @@
 //! `x = y − X·z`, and the result scattered back. Nothing allocates: every buffer is sized
 //! in [`BandedLu::analyze`].
 
+use super::{
+    axpy_sub, half_bandwidths, prefer_rcm, reverse_cuthill_mckee, sweep_columns, zeros, BandStorage,
+};
 use crate::sparse::SparsityPattern;
 
 /// Absolute floor of the degree above which a vertex goes to the border.
@@ -164,18 +167,18 @@ pub struct BandedLu {
     nb: usize,
     kl: usize,
     ku: usize,
-    /// Leading dimension of the band storage, `kl + ku + 1`.
-    ld: usize,
     /// New index -> original index; core first, then the border.
     perm: Vec<usize>,
-    /// Per pattern value: `[storage slot, scale slot of its row, scale slot of its column]`;
-    /// border rows/columns use the dummy scale slot `m`.
+    /// Per pattern value: `[slot in band.data(), scale slot of its row, scale slot of its
+    /// column]`; border rows/columns use the dummy scale slot `m`.
     map: Vec<[u32; 3]>,
-    /// `[band (m·ld) | B, then X = A⁻¹B (m × nb, column-major) | C (nb × m, row-major) |
-    /// D, then LU of S (nb × nb, column-major)]`.
-    store: Vec<f64>,
-    /// Reciprocal band pivots.
-    dinv: Vec<f64>,
+    /// The band (`L·D·Û` after a factorization, `1/d` on the diagonal), with the border
+    /// blocks as its extra values: `[B, then X = A⁻¹B (m × nb, column-major) | C (nb × m,
+    /// row-major) | D, then LU of S (nb × nb, column-major)]`.
+    band: BandStorage,
+    /// The transpose of the band factor, for the row-oriented solve (`solve_rows`): its
+    /// upper block holds the rows of `L`, its lower block the rows of `Û`.
+    rows: BandStorage,
     /// Largest |entry| of each core row or column (+ one dummy slot).
     scale: Vec<f64>,
     /// Row interchanges of the LU of `S`.
@@ -187,21 +190,9 @@ pub struct BandedLu {
     x_range: Vec<(usize, usize)>,
     /// Nonzero column range of each border row of `C`.
     c_range: Vec<(usize, usize)>,
-    /// `L` by rows for the solve: row `i` holds `L(i, i−kl) … L(i, i−1)` (zero-padded).
-    lrow: Vec<f64>,
-    /// `Û` by rows for the solve: row `i` holds `Û(i, i+1) … Û(i, i+ku)` (zero-padded).
-    urow: Vec<f64>,
     /// Permuted right-hand side / solution.
     work: Vec<f64>,
     rcm: bool,
-}
-
-/// `vec![0.0; len]` that reports allocation failure instead of aborting.
-fn zeros(len: usize) -> Option<Vec<f64>> {
-    let mut v = Vec::new();
-    v.try_reserve_exact(len).ok()?;
-    v.resize(len, 0.0);
-    Some(v)
 }
 
 /// Symmetrized adjacency (CSR) of the pattern's graph, diagonal excluded, each list
@@ -241,122 +232,6 @@ fn symmetric_adjacency(pattern: &SparsityPattern) -> (Vec<usize>, Vec<usize>) {
     (ptr, adj)
 }
 
-/// Breadth-first search from `root` over the graph `(ptr, adj)`; the visited vertices are
-/// left in `buf` in level order. Returns the number of levels and the start of the last
-/// level in `buf`. `mark[v] == stamp` flags visited vertices.
-fn bfs(
-    root: usize,
-    ptr: &[usize],
-    adj: &[usize],
-    mark: &mut [usize],
-    stamp: usize,
-    buf: &mut Vec<usize>,
-) -> (usize, usize) {
-    buf.clear();
-    buf.push(root);
-    mark[root] = stamp;
-    let mut level_start = 0;
-    let mut levels = 0;
-    loop {
-        let level_end = buf.len();
-        levels += 1;
-        for idx in level_start..level_end {
-            let v = buf[idx];
-            for &w in &adj[ptr[v]..ptr[v + 1]] {
-                if mark[w] != stamp {
-                    mark[w] = stamp;
-                    buf.push(w);
-                }
-            }
-        }
-        if buf.len() == level_end {
-            return (levels, level_start);
-        }
-        level_start = level_end;
-    }
-}
-
-/// Reverse Cuthill–McKee ordering of the graph `(ptr, adj)`: `order[new] = old`. The one
-/// ordering of both band solvers (this bordered LU and [`crate::band_ldl::BandLdl`]).
-pub(crate) fn reverse_cuthill_mckee(ptr: &[usize], adj: &[usize]) -> Vec<usize> {
-    let m = ptr.len() - 1;
-    let degree = |v: usize| ptr[v + 1] - ptr[v];
-    let min_degree = |vs: &[usize]| vs.iter().copied().min_by_key(|&v| (degree(v), v));
-    let mut order = Vec::with_capacity(m);
-    let mut placed = vec![false; m];
-    let mut mark = vec![usize::MAX; m];
-    let mut stamp = 0usize;
-    let mut buf = Vec::with_capacity(m);
-    for seed in 0..m {
-        if placed[seed] {
-            continue;
-        }
-        // Pseudo-peripheral start vertex of the component of `seed` (George–Liu).
-        bfs(seed, ptr, adj, &mut mark, stamp, &mut buf);
-        stamp += 1;
-        let mut root = min_degree(&buf).unwrap_or(seed);
-        let (mut eccentricity, mut last) = bfs(root, ptr, adj, &mut mark, stamp, &mut buf);
-        stamp += 1;
-        for _ in 0..16 {
-            let Some(candidate) = min_degree(&buf[last..]) else {
-                break;
-            };
-            let (e, l) = bfs(candidate, ptr, adj, &mut mark, stamp, &mut buf);
-            stamp += 1;
-            if e > eccentricity {
-                root = candidate;
-                eccentricity = e;
-                last = l;
-            } else {
-                break;
-            }
-        }
-        // Cuthill–McKee numbering of the component, neighbours by increasing degree.
-        let mut head = order.len();
-        order.push(root);
-        placed[root] = true;
-        while head < order.len() {
-            let v = order[head];
-            head += 1;
-            let first_new = order.len();
-            for &w in &adj[ptr[v]..ptr[v + 1]] {
-                if !placed[w] {
-                    placed[w] = true;
-                    order.push(w);
-                }
-            }
-            order[first_new..].sort_unstable_by_key(|&w| (degree(w), w));
-        }
-    }
-    order.reverse();
-    order
-}
-
-/// Lower and upper half-bandwidths of the core entries of the pattern under the map
-/// `pos[original] = new core index` (`usize::MAX` for border vertices).
-fn bandwidths(pattern: &SparsityPattern, pos: &[usize]) -> (usize, usize) {
-    let (mut kl, mut ku) = (0usize, 0usize);
-    let col_ptr = pattern.col_ptr();
-    let row_idx = pattern.row_idx();
-    for (j, &jn) in pos.iter().enumerate() {
-        if jn == usize::MAX {
-            continue;
-        }
-        for &i in &row_idx[col_ptr[j]..col_ptr[j + 1]] {
-            let inew = pos[i];
-            if inew == usize::MAX {
-                continue;
-            }
-            if inew > jn {
-                kl = kl.max(inew - jn);
-            } else {
-                ku = ku.max(jn - inew);
-            }
-        }
-    }
-    (kl, ku)
-}
-
 /// Largest absolute value of a slice (0 for an empty one).
 fn max_abs(v: &[f64]) -> f64 {
     v.iter().fold(0.0f64, |m, x| m.max(x.abs()))
@@ -381,13 +256,6 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     (acc[0] + acc[2]) + (acc[1] + acc[3]) + tail
 }
 
-/// `y -= alpha · x`.
-fn axpy_sub(y: &mut [f64], alpha: f64, x: &[f64]) {
-    for (t, &v) in y.iter_mut().zip(x) {
-        *t -= alpha * v;
-    }
-}
-
 /// Entries of a triangular solve below this magnitude are set to zero. The columns of
 /// `A⁻¹B` decay exponentially away from the contact element (a wire is a chain), so
 /// without this they run into subnormal numbers, which cost ~100 cycles per operation on
@@ -396,50 +264,6 @@ fn axpy_sub(y: &mut [f64], alpha: f64, x: &[f64]) {
 /// SI units) and far above the subnormal range (`< 2.2e-308`); the perturbation is an
 /// absolute `< 1e-250` per entry.
 const FLUSH: f64 = 1e-250;
-
-/// Solves `A y = y` in place with the factors `L·D·Û` in band storage, skipping the
-/// first `start` entries of `y`, which must be zero.
-#[allow(clippy::too_many_arguments)]
-fn band_solve(
-    m: usize,
-    kl: usize,
-    ku: usize,
-    ld: usize,
-    band: &[f64],
-    dinv: &[f64],
-    y: &mut [f64],
-    start: usize,
-) {
-    let y = &mut y[..m];
-    // Forward substitution with unit L: column-oriented (axpy) so that the only
-    // dependency from step j to step j + 1 is one multiply-add on y[j + 1].
-    for j in start..m {
-        let nl = kl.min(m - 1 - j);
-        let (head, tail) = y.split_at_mut(j + 1);
-        let yj = head[j];
-        if yj.abs() < FLUSH {
-            head[j] = 0.0;
-            continue;
-        }
-        let col = &band[j * ld + ku + 1..j * ld + ku + 1 + nl];
-        axpy_sub(&mut tail[..nl], yj, col);
-    }
-    for (v, &d) in y.iter_mut().zip(dinv).skip(start) {
-        *v *= d;
-    }
-    // Back substitution with unit Û, column-oriented.
-    for j in (0..m).rev() {
-        let nu = ku.min(j);
-        let (head, tail) = y.split_at_mut(j);
-        let xj = tail[0];
-        if xj.abs() < FLUSH {
-            tail[0] = 0.0;
-            continue;
-        }
-        let col = &band[j * ld + ku - nu..j * ld + ku];
-        axpy_sub(&mut head[j - nu..], xj, col);
-    }
-}
 
 /// `[first, last + 1)` of the nonzero entries of `v` (`(0, 0)` if there are none).
 fn nonzero_range(v: &[f64]) -> (usize, usize) {
@@ -452,14 +276,18 @@ fn nonzero_range(v: &[f64]) -> (usize, usize) {
     }
 }
 
-/// Solves `L·D·Û y = y` in place with the row-major triangles `lrow` (`m × kl`) and `urow`
-/// (`m × ku`) and the reciprocal pivots `dinv`.
+/// Solves `L·D·Û y = y` in place with `rows`, the transpose of the factor: its upper
+/// block is `L` by rows (`lrow`, row `i` holds `L(i, i−kl) … L(i, i−1)`, zero-padded), its
+/// lower block `Û` by rows (`urow`, row `i` holds `Û(i, i+1) … Û(i, i+ku)`), its diagonal
+/// the reciprocal pivots.
 ///
 /// Row-oriented: each unknown is a short dot product with the `kl` (or `ku`) unknowns just
 /// computed, minus the newest one, which is kept in a register. The dependency from one row
 /// to the next is then a single multiply and subtract; the rest of the dot product can be
 /// computed ahead by the processor.
-fn solve_rows(kl: usize, ku: usize, lrow: &[f64], urow: &[f64], dinv: &[f64], y: &mut [f64]) {
+fn solve_rows(rows: &BandStorage, y: &mut [f64]) {
+    let (kl, ku) = (rows.ku(), rows.kl());
+    let (lrow, urow, dinv) = (rows.upper(), rows.lower(), rows.diag());
     let m = dinv.len().min(y.len());
     let y = &mut y[..m];
     // Forward: y_i −= Σ_k L(i, i−k) y_{i−k}.
@@ -562,14 +390,15 @@ impl BandedLu {
         }
 
         // RCM order versus natural order of the core: keep the narrower band.
-        let natural = bandwidths(pattern, &core_id);
+        let (col_ptr, row_idx) = (pattern.col_ptr(), pattern.row_idx());
+        let natural = half_bandwidths(col_ptr, row_idx, &core_id);
         let order = reverse_cuthill_mckee(&cptr, &cadj);
         let mut rcm_pos = vec![usize::MAX; n];
         for (new, &c) in order.iter().enumerate() {
             rcm_pos[core_vertices[c]] = new;
         }
-        let by_rcm = bandwidths(pattern, &rcm_pos);
-        let rcm = by_rcm.0 + by_rcm.1 < natural.0 + natural.1;
+        let by_rcm = half_bandwidths(col_ptr, row_idx, &rcm_pos);
+        let rcm = prefer_rcm(natural, by_rcm);
         let ((kl, ku), mut pos) = if rcm {
             (by_rcm, rcm_pos)
         } else {
@@ -583,12 +412,12 @@ impl BandedLu {
             return None;
         }
         let border_len = m.checked_mul(nb)?;
-        let total = band_len
-            .checked_add(border_len.checked_mul(2)?)?
-            .checked_add(nb * nb)?;
-        if u32::try_from(total).is_err() {
+        let extra = border_len.checked_mul(2)?.checked_add(nb * nb)?;
+        let band = BandStorage::new(m, kl, ku, extra)?;
+        if u32::try_from(band.data().len()).is_err() {
             return None;
         }
+        let rows = BandStorage::new(m, ku, kl, 0)?;
 
         // Full permutation: core, then border.
         for (k, &v) in border.iter().enumerate() {
@@ -600,11 +429,9 @@ impl BandedLu {
         }
 
         // Value map.
-        let off_b = band_len;
+        let off_b = band.extra_start();
         let off_c = off_b + border_len;
         let off_d = off_c + border_len;
-        let col_ptr = pattern.col_ptr();
-        let row_idx = pattern.row_idx();
         let mut map = Vec::new();
         map.try_reserve_exact(pattern.nnz()).ok()?;
         for j in 0..n {
@@ -612,13 +439,14 @@ impl BandedLu {
             for &i in &row_idx[col_ptr[j]..col_ptr[j + 1]] {
                 let inew = pos[i];
                 let slot = match (inew < m, jn < m) {
-                    (true, true) => jn * ld + ku + inew - jn,
+                    // Inside the band (checked by the bandwidths above).
+                    (true, true) => band.slot(inew, jn)?,
                     (true, false) => off_b + (jn - m) * m + inew,
                     (false, true) => off_c + (inew - m) * m + jn,
                     (false, false) => off_d + (jn - m) * nb + (inew - m),
                 };
                 // Border rows/columns feed the dummy scale slot m. All fit in u32
-                // (checked above: slot < total, indices <= n).
+                // (checked above: slot < band.data().len(), indices <= n).
                 let si = inew.min(m);
                 let sj = jn.min(m);
                 map.push([slot as u32, si as u32, sj as u32]);
@@ -631,18 +459,15 @@ impl BandedLu {
             nb,
             kl,
             ku,
-            ld,
             perm,
             map,
-            store: zeros(total)?,
-            dinv: zeros(m)?,
+            band,
+            rows,
             scale: zeros(m + 1)?,
             schur_piv: vec![0; nb],
             first_nz: vec![0; nb],
             x_range: vec![(0, 0); nb],
             c_range: vec![(0, 0); nb],
-            lrow: zeros(m * kl)?,
-            urow: zeros(m * ku)?,
             work: zeros(n)?,
             rcm,
         })
@@ -657,7 +482,7 @@ impl BandedLu {
             lower: self.kl,
             upper: self.ku,
             rcm: self.rcm,
-            storage: self.store.len(),
+            storage: self.band.band_len() + self.band.extra().len(),
         }
     }
 
@@ -676,13 +501,13 @@ impl BandedLu {
         if values.len() != self.map.len() {
             return Err(BandFailure::Dimension);
         }
-        let (m, nb, kl, ku, ld) = (self.m, self.nb, self.kl, self.ku, self.ld);
+        let (m, nb, kl, ku) = (self.m, self.nb, self.kl, self.ku);
 
         // Load: one pass over the values, no searching.
-        self.store.fill(0.0);
+        self.band.data_mut().fill(0.0);
         self.scale.fill(0.0);
         {
-            let store = &mut self.store[..];
+            let store = self.band.data_mut();
             let scale = &mut self.scale[..];
             for (e, &v) in self.map.iter().zip(values) {
                 store[e[0] as usize] = v;
@@ -698,52 +523,63 @@ impl BandedLu {
             }
         }
 
-        let (band, rest) = self.store.split_at_mut(m * ld);
-        let (xb, rest) = rest.split_at_mut(m * nb);
-        let (c, s) = rest.split_at_mut(m * nb);
-
-        // Band factorization A = L·D·Û without pivoting (right-looking, column storage).
+        // Band factorization A = L·D·Û without pivoting (right-looking, by columns). Step
+        // k scales row k of U (the top entries of the next `ku` upper columns), subtracts
+        // the rank-1 update from the rows k+1 ..= k+nl of each of those columns (the part
+        // above their diagonal, the diagonal and the part below it, each contiguous), and
+        // scales column k of L; the diagonal slot k then holds 1/d_k.
         let scale = &self.scale[..m];
         let a_max = max_abs(scale);
         let mut g_max = 0.0f64;
         let mut sum = 0.0f64;
-        for k in 0..m {
-            let nl = kl.min(m - 1 - k);
-            let nu = ku.min(m - 1 - k);
-            let (left, right) = band.split_at_mut((k + 1) * ld);
-            let colk = &mut left[k * ld..];
-            let pivot = colk[ku];
-            if !pivot.is_finite() || pivot.abs() <= PIVOT_TOL * scale[k] {
-                return Err(BandFailure::SmallPivot {
-                    index: self.perm[k],
-                    pivot,
-                    scale: scale[k],
-                });
-            }
-            let d = 1.0 / pivot;
-            self.dinv[k] = d;
-            let lcol = &mut colk[ku + 1..ku + 1 + nl];
-            let mut g = pivot.abs();
-            for &l in lcol.iter() {
-                g = g.max(l.abs());
-                sum += l.abs();
-            }
-            for jj in 1..=nu {
-                let colj = &mut right[(jj - 1) * ld..jj * ld];
-                let off = ku - jj;
-                let u = colj[off];
-                g = g.max(u.abs());
-                sum += u.abs();
-                if u != 0.0 {
-                    let uh = u * d;
-                    colj[off] = uh;
-                    axpy_sub(&mut colj[off + 1..off + 1 + nl], uh, lcol);
+        {
+            let (diag, lower, upper, _) = self.band.parts_mut();
+            for k in 0..m {
+                let nl = kl.min(m - 1 - k);
+                let nu = ku.min(m - 1 - k);
+                let pivot = diag[k];
+                if !pivot.is_finite() || pivot.abs() <= PIVOT_TOL * scale[k] {
+                    return Err(BandFailure::SmallPivot {
+                        index: self.perm[k],
+                        pivot,
+                        scale: scale[k],
+                    });
                 }
+                let d = 1.0 / pivot;
+                diag[k] = d;
+                let (lower_k, lower_right) = lower.split_at_mut((k + 1) * kl);
+                let lcol = &mut lower_k[k * kl..k * kl + nl];
+                let mut g = pivot.abs();
+                for &l in lcol.iter() {
+                    g = g.max(l.abs());
+                    sum += l.abs();
+                }
+                for jj in 1..=nu {
+                    let c = k + jj;
+                    let ucol = &mut upper[c * ku..(c + 1) * ku];
+                    let off = ku - jj;
+                    let u = ucol[off];
+                    g = g.max(u.abs());
+                    sum += u.abs();
+                    if u != 0.0 {
+                        let uh = u * d;
+                        ucol[off] = uh;
+                        // Rows k+1 ..= c−1 of column c (above its diagonal).
+                        let n_up = (jj - 1).min(nl);
+                        axpy_sub(&mut ucol[off + 1..off + 1 + n_up], uh, &lcol[..n_up]);
+                        if nl >= jj {
+                            // Row c (the diagonal) and rows c+1 ..= k+nl (below it).
+                            diag[c] -= uh * lcol[jj - 1];
+                            let lc = &mut lower_right[(jj - 1) * kl..(jj - 1) * kl + nl - jj];
+                            axpy_sub(lc, uh, &lcol[jj..nl]);
+                        }
+                    }
+                }
+                for l in lcol.iter_mut() {
+                    *l *= d;
+                }
+                g_max = g_max.max(g);
             }
-            for l in lcol.iter_mut() {
-                *l *= d;
-            }
-            g_max = g_max.max(g);
         }
         if !sum.is_finite() || !g_max.is_finite() || g_max > MAX_GROWTH * a_max {
             return Err(BandFailure::Growth {
@@ -755,27 +591,12 @@ impl BandedLu {
             });
         }
 
-        // Row-major copies of the triangles for the solve (see `solve_rows`).
-        for i in 0..m {
-            let lr = &mut self.lrow[i * kl..(i + 1) * kl];
-            for (t, l) in lr.iter_mut().enumerate() {
-                let k = kl - t;
-                *l = if i >= k {
-                    band[(i - k) * ld + ku + k]
-                } else {
-                    0.0
-                };
-            }
-            let ur = &mut self.urow[i * ku..(i + 1) * ku];
-            for (t, u) in ur.iter_mut().enumerate() {
-                let k = t + 1;
-                *u = if i + k < m {
-                    band[(i + k) * ld + ku - k]
-                } else {
-                    0.0
-                };
-            }
-        }
+        // The rows of the triangles for the solve (see `solve_rows`).
+        self.band.transpose_into(&mut self.rows);
+
+        let (factor, extra) = self.band.split_extra_mut();
+        let (xb, rest) = extra.split_at_mut(m * nb);
+        let (c, s) = rest.split_at_mut(m * nb);
 
         // Border: X = A⁻¹B, S = D − C·X, dense LU of S with partial pivoting.
         for b in 0..nb {
@@ -783,7 +604,7 @@ impl BandedLu {
             let start = col.iter().position(|&v| v != 0.0).unwrap_or(m);
             self.first_nz[b] = start;
             if start < m {
-                band_solve(m, kl, ku, ld, band, &self.dinv, col, start);
+                sweep_columns(factor, col, start, FLUSH);
             }
         }
         for b in 0..nb {
@@ -841,17 +662,16 @@ impl BandedLu {
         if rhs.len() != self.n {
             return;
         }
-        let (m, nb, kl, ku, ld) = (self.m, self.nb, self.kl, self.ku, self.ld);
+        let (m, nb) = (self.m, self.nb);
         let w = &mut self.work[..];
         for (t, &p) in w.iter_mut().zip(&self.perm) {
             *t = rhs[p];
         }
-        let (band, rest) = self.store.split_at(m * ld);
-        let (x, rest) = rest.split_at(m * nb);
+        let extra = self.band.extra();
+        let (x, rest) = extra.split_at(m * nb);
         let (c, s) = rest.split_at(m * nb);
         let (y, z) = w.split_at_mut(m);
-        let _ = (band, ld);
-        solve_rows(kl, ku, &self.lrow, &self.urow, &self.dinv, y);
+        solve_rows(&self.rows, y);
         if nb > 0 {
             for (a, za) in z.iter_mut().enumerate() {
                 let (lo, hi) = self.c_range[a];
