@@ -706,3 +706,145 @@ impl BandedLu {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    //! The bordered band LU on its own (without `SparseLu` around it), against nalgebra's
+    //! dense LU. It has one kernel set: portable Rust that the compiler vectorizes for the
+    //! baseline target, no run-time dispatch, so these tests run the path of every CPU.
+    use super::{BandFailure, BandedLu};
+    use crate::sparse::SparsityPattern;
+    use nalgebra::{DMatrix, DVector};
+
+    /// xorshift64*: values in [-1, 1).
+    struct Rng(u64);
+    impl Rng {
+        fn next(&mut self) -> f64 {
+            self.0 ^= self.0 >> 12;
+            self.0 ^= self.0 << 25;
+            self.0 ^= self.0 >> 27;
+            let u = self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11;
+            2.0 * (u as f64 / (1u64 << 53) as f64) - 1.0
+        }
+    }
+
+    /// An unsymmetric, diagonally dominant band (`kl`, `ku`) of order `n − nb` plus `nb`
+    /// border unknowns coupled to every core unknown, the border spread through the
+    /// numbering so that the analysis has to find and move it. Pattern, values and dense
+    /// copy.
+    fn bordered(
+        n: usize,
+        nb: usize,
+        kl: usize,
+        ku: usize,
+        seed: u64,
+    ) -> (SparsityPattern, Vec<f64>, DMatrix<f64>) {
+        let mut rng = Rng(seed);
+        let m = n - nb;
+        // Border unknowns spread through the numbering: every (m / nb)-th index.
+        let border: Vec<usize> = (0..nb).map(|b| b * (n / nb.max(1)) + 1).collect();
+        let core: Vec<usize> = (0..n).filter(|v| !border.contains(v)).collect();
+        let mut a = DMatrix::<f64>::zeros(n, n);
+        for i in 0..m {
+            for j in i.saturating_sub(ku)..(i + kl + 1).min(m) {
+                if i != j {
+                    a[(core[j], core[i])] = rng.next();
+                }
+            }
+        }
+        for &b in &border {
+            for &c in &core {
+                a[(b, c)] = 0.1 * rng.next();
+                a[(c, b)] = 0.1 * rng.next();
+            }
+            for &b2 in &border {
+                a[(b, b2)] = 0.1 * rng.next();
+            }
+        }
+        for i in 0..n {
+            let off: f64 = (0..n).filter(|&j| j != i).map(|j| a[(i, j)].abs()).sum();
+            a[(i, i)] = off + 1.0 + rng.next().abs();
+        }
+        let mut entries = Vec::new();
+        for j in 0..n {
+            for i in 0..n {
+                if a[(i, j)] != 0.0 {
+                    entries.push((i, j));
+                }
+            }
+        }
+        let pattern = SparsityPattern::from_entries(n, &entries).expect("valid pattern");
+        let mut values = vec![0.0; pattern.nnz()];
+        for &(i, j) in &entries {
+            values[pattern.find(i, j).expect("entry")] = a[(i, j)];
+        }
+        (pattern, values, a)
+    }
+
+    fn rel_err(x: &[f64], reference: &[f64]) -> f64 {
+        let scale = reference.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+        x.iter()
+            .zip(reference)
+            .fold(0.0_f64, |m, (a, b)| m.max((a - b).abs()))
+            / scale
+    }
+
+    /// Bands wider below than above, wider above than below, one-sided, and with and
+    /// without a border (the step of the factorization splits each column update at the
+    /// diagonal, and the split differs in each case): the analysis finds the border and
+    /// the band, and the solution matches the dense LU to 1e-13 of its largest entry.
+    #[test]
+    fn bordered_band_lu_matches_the_dense_lu() {
+        let n = 300;
+        for (nb, kl, ku) in [
+            (3, 4, 7),
+            (2, 7, 4),
+            (0, 5, 5),
+            (1, 0, 6),
+            (4, 6, 0),
+            (0, 1, 1),
+        ] {
+            let (pattern, values, a) = bordered(n, nb, kl, ku, 11 + (7 * kl + ku) as u64);
+            let mut lu = BandedLu::analyze(&pattern).expect("a bordered band");
+            let info = lu.info();
+            assert_eq!(info.n_border, nb, "({nb}, {kl}, {ku})");
+            assert_eq!((info.lower, info.upper), (kl, ku), "({nb}, {kl}, {ku})");
+            assert_eq!(
+                info.storage,
+                (n - nb) * (kl + ku + 1) + 2 * (n - nb) * nb + nb * nb
+            );
+            lu.factorize(&values).expect("diagonally dominant");
+            let mut rng = Rng(5);
+            let b: Vec<f64> = (0..n).map(|_| rng.next()).collect();
+            let reference = a
+                .clone()
+                .lu()
+                .solve(&DVector::from_column_slice(&b))
+                .unwrap_or_else(|| DVector::zeros(n));
+            let mut x = b.clone();
+            lu.solve_in_place(&mut x);
+            let err = rel_err(&x, reference.as_slice());
+            assert!(err < 1e-13, "({nb}, {kl}, {ku}): {err}");
+            // Refactorizing the same values gives the same bits.
+            lu.factorize(&values).expect("again");
+            let mut x2 = b.clone();
+            lu.solve_in_place(&mut x2);
+            assert_eq!(x, x2);
+        }
+    }
+
+    /// A zero pivot is reported (the caller then uses the pivoting sparse LU), with the
+    /// original index of its row.
+    #[test]
+    fn a_zero_pivot_is_refused() {
+        let (pattern, mut values, _) = bordered(120, 1, 2, 2, 3);
+        let mut lu = BandedLu::analyze(&pattern).expect("a bordered band");
+        let d = pattern.find(0, 0).expect("diagonal");
+        values[d] = 0.0;
+        match lu.factorize(&values) {
+            Err(BandFailure::SmallPivot { pivot, .. }) => assert_eq!(pivot, 0.0),
+            other => panic!("expected a small pivot, got {other:?}"),
+        }
+        assert_eq!(lu.factorize(&values[1..]), Err(BandFailure::Dimension));
+    }
+}
