@@ -13,6 +13,13 @@
 //! budget is about 20 µs). Pivoting is not needed for a symmetric positive definite matrix;
 //! a non-positive pivot or an unsymmetric matrix is reported as `None`, and the caller then
 //! uses the general sparse LU.
+//!
+//! The ordering ([`super::reverse_cuthill_mckee`], kept by [`super::prefer_rcm`]), the
+//! half-bandwidths and the storage ([`BandStorage`], `kl = ku` = the half-bandwidth padded
+//! to a multiple of 8) are those of the bordered band LU ([`super::lu`]): the lower block
+//! holds `L` by columns, the upper block `Lᵀ` by columns (`L` by rows), the diagonal `1/D`;
+//! the fixed-width sweeps read the two blocks as two contiguous streams, and the general
+//! width uses the column sweeps shared with the LU ([`super::sweep_columns`]).
 
 use super::{half_bandwidths, prefer_rcm, reverse_cuthill_mckee, sweep_columns, BandStorage};
 

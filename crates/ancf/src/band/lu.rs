@@ -34,7 +34,8 @@
 //!    vertices whose elimination inside the band would widen it by a large fraction of `n`.
 //!    More than [`MAX_BORDER`] dense vertices means the matrix is not of the bordered-band
 //!    kind (the corner and the `A⁻¹B` solves would dominate), so the band path is declined.
-//! 3. **Ordering of the core.** Reverse Cuthill–McKee, implemented here: for each connected
+//! 3. **Ordering of the core.** Reverse Cuthill–McKee, the one ordering of both band
+//!    solvers ([`super::reverse_cuthill_mckee`]): for each connected
 //!    component a pseudo-peripheral start vertex is found (George–Liu: repeat a
 //!    breadth-first search from a minimum-degree vertex of the last level while the
 //!    eccentricity grows), vertices are numbered level by level with the neighbours of each
@@ -42,7 +43,8 @@
 //!    follow one another. RCM is what makes a catenary banded: its two wires are numbered
 //!    one after the other, so the droppers couple coordinates `~n/2` apart, and RCM
 //!    interleaves the wires. The natural order of the core is kept instead when its band
-//!    is not wider (a single wire is already optimal in the natural order).
+//!    is not wider (a single wire is already optimal in the natural order;
+//!    [`super::prefer_rcm`], the rule of the `LDLᵀ` too).
 //! 4. **Profitability.** The band path is taken when the half-bandwidths are at most
 //!    [`MAX_BANDWIDTH`] and the band storage `n_core·(kl + ku + 1)` is at most
 //!    [`MAX_STORAGE_RATIO`]` = 10` times `nnz(A)`. A sparse LU with a fill-reducing ordering
@@ -50,17 +52,21 @@
 //!    store (and compute on) more than ten times that, the zeros inside the band cost more
 //!    than the sparse bookkeeping saves (2-D or 3-D meshes, long-range couplings).
 //! 5. **Value map.** For every position of the pattern's values array the slot in the
-//!    band, border or corner storage is precomputed, together with the two entries of the
+//!    band ([`BandStorage::slot`]), border or corner storage (the band storage's extra
+//!    values) is precomputed, together with the two entries of the
 //!    per-row scale array it contributes to, so that loading values is a single pass.
 //!
 //! # Numeric factorization ([`BandedLu::factorize`])
 //!
 //! The core is factorized without pivoting (pivoting would widen the upper band by `kl`)
-//! as `A = L·D·Û`, `L` unit lower, `Û` unit upper, stored in place in LAPACK-style band
-//! storage (column `j` holds rows `j − ku ..= j + kl` contiguously, so every inner loop is a
-//! contiguous axpy that auto-vectorizes). Step `k` scales row `k` of `U` by `1/d_k`, applies
-//! the rank-1 update to the `kl × ku` trailing block column by column, and scales column `k`
-//! of `L`. Keeping both triangles unit diagonal makes the dependency chain of the
+//! as `A = L·D·Û`, `L` unit lower, `Û` unit upper, stored in place in the band layout
+//! shared with the `LDLᵀ` ([`BandStorage`]: the diagonal, the lower band by columns and the
+//! upper band by columns, three contiguous blocks; LAPACK's column band storage with the
+//! triangles split apart), so every inner loop is a contiguous axpy that auto-vectorizes.
+//! Step `k` scales row `k` of `U` by `1/d_k`, applies the rank-1 update to the `kl × ku`
+//! trailing block column by column (each column's update in up to three contiguous pieces:
+//! above its diagonal, the diagonal, below it), and scales column `k` of `L`; the diagonal
+//! slot then holds `1/d_k`. Keeping both triangles unit diagonal makes the dependency chain of the
 //! triangular solves one fused multiply-add per row; the `1/d` scaling is a separate,
 //! vectorized pass between them.
 //!
@@ -90,7 +96,10 @@
 //! # Solve ([`BandedLu::solve_in_place`])
 //!
 //! The right-hand side is gathered into the permuted order, `y = A⁻¹ r` (unit-lower
-//! forward substitution, diagonal scaling, unit-upper back substitution), `z = S⁻¹(s − C·y)`,
+//! forward substitution, diagonal scaling, unit-upper back substitution, row-oriented: they
+//! read the rows of `L` and `Û`, which are the columns of the transposed factor, kept after
+//! each factorization by [`BandStorage::transpose_into`] in a second value of the same
+//! type), `z = S⁻¹(s − C·y)`,
 //! `x = y − X·z`, and the result scattered back. Nothing allocates: every buffer is sized
 //! in [`BandedLu::analyze`].
 
