@@ -14,12 +14,12 @@
 //! a non-positive pivot or an unsymmetric matrix is reported as `None`, and the caller then
 //! uses the general sparse LU.
 //!
-//! The ordering ([`super::reverse_cuthill_mckee`], kept by [`super::prefer_rcm`]), the
+//! The ordering (`super::reverse_cuthill_mckee`, kept by `super::prefer_rcm`), the
 //! half-bandwidths and the storage ([`BandStorage`], `kl = ku` = the half-bandwidth padded
 //! to a multiple of 8) are those of the bordered band LU ([`super::lu`]): the lower block
 //! holds `L` by columns, the upper block `Lᵀ` by columns (`L` by rows), the diagonal `1/D`;
 //! the fixed-width sweeps read the two blocks as two contiguous streams, and the general
-//! width uses the column sweeps shared with the LU ([`super::sweep_columns`]).
+//! width uses the column sweeps shared with the LU (`super::sweep_columns`).
 
 use super::{half_bandwidths, prefer_rcm, reverse_cuthill_mckee, sweep_columns, BandStorage};
 
@@ -344,7 +344,7 @@ impl BandLdl {
 }
 
 /// Half-bandwidth of a CSR pattern under an ordering (`iperm[old] = new`): the larger of
-/// the shared [`half_bandwidths`].
+/// the shared `half_bandwidths`.
 fn bandwidth(n: usize, row_ptr: &[usize], col_idx: &[usize], iperm: Option<&[usize]>) -> usize {
     let identity: Vec<usize>;
     let pos = match iperm {

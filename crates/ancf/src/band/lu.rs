@@ -35,7 +35,7 @@
 //!    More than [`MAX_BORDER`] dense vertices means the matrix is not of the bordered-band
 //!    kind (the corner and the `A⁻¹B` solves would dominate), so the band path is declined.
 //! 3. **Ordering of the core.** Reverse Cuthill–McKee, the one ordering of both band
-//!    solvers ([`super::reverse_cuthill_mckee`]): for each connected
+//!    solvers (`super::reverse_cuthill_mckee`): for each connected
 //!    component a pseudo-peripheral start vertex is found (George–Liu: repeat a
 //!    breadth-first search from a minimum-degree vertex of the last level while the
 //!    eccentricity grows), vertices are numbered level by level with the neighbours of each
@@ -44,7 +44,7 @@
 //!    one after the other, so the droppers couple coordinates `~n/2` apart, and RCM
 //!    interleaves the wires. The natural order of the core is kept instead when its band
 //!    is not wider (a single wire is already optimal in the natural order;
-//!    [`super::prefer_rcm`], the rule of the `LDLᵀ` too).
+//!    `super::prefer_rcm`, the rule of the `LDLᵀ` too).
 //! 4. **Profitability.** The band path is taken when the half-bandwidths are at most
 //!    [`MAX_BANDWIDTH`] and the band storage `n_core·(kl + ku + 1)` is at most
 //!    [`MAX_STORAGE_RATIO`]` = 10` times `nnz(A)`. A sparse LU with a fill-reducing ordering

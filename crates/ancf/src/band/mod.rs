@@ -8,9 +8,9 @@
 //!
 //! What they share lives here: the storage [`BandStorage`] and its accessor
 //! [`BandStorage::slot`], the half-bandwidths of a pattern under an ordering
-//! ([`half_bandwidths`]), the ordering itself ([`reverse_cuthill_mckee`], kept only when it
-//! narrows the band: [`prefer_rcm`]) and the column-oriented substitution
-//! ([`sweep_columns`]).
+//! (`half_bandwidths`), the ordering itself (`reverse_cuthill_mckee`, kept only when it
+//! narrows the band: `prefer_rcm`) and the column-oriented substitution
+//! (`sweep_columns`).
 //!
 //! # The layout
 //!
