@@ -58,7 +58,9 @@ pub struct BandStorage {
     kl: usize,
     ku: usize,
     /// The buffer: up to 7 unused values so that the lower block starts on a 64-byte
-    /// boundary, then `[diag (padded to a multiple of 8) | lower | upper | extra]`.
+    /// boundary, then `[diag (padded to a multiple of 8) | lower | upper | extra]`, 8 to
+    /// 15 values in all beyond the band and the extra values. (A clone keeps the offsets, so
+    /// its blocks need not be aligned; only speed depends on it.)
     data: Vec<f64>,
     /// Index of the diagonal's first value.
     d0: usize,
