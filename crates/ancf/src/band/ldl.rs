@@ -904,17 +904,7 @@ mod tests {
     use super::{BandLdl, DiagPair};
     use nalgebra::{DMatrix, DVector};
 
-    /// A small deterministic generator (xorshift64*) for test matrices: values in [-1, 1).
-    struct Rng(u64);
-    impl Rng {
-        fn next(&mut self) -> f64 {
-            self.0 ^= self.0 >> 12;
-            self.0 ^= self.0 << 25;
-            self.0 ^= self.0 >> 27;
-            let u = self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11;
-            2.0 * (u as f64 / (1u64 << 53) as f64) - 1.0
-        }
-    }
+    use crate::band::test_rng::Rng;
 
     /// A symmetric, strictly diagonally dominant (so positive definite) band matrix of
     /// half-bandwidth `hb`, as CSR with sorted columns, with its dense copy; `perm` renumbers

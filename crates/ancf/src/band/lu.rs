@@ -725,17 +725,7 @@ mod tests {
     use crate::sparse::SparsityPattern;
     use nalgebra::{DMatrix, DVector};
 
-    /// xorshift64*: values in [-1, 1).
-    struct Rng(u64);
-    impl Rng {
-        fn next(&mut self) -> f64 {
-            self.0 ^= self.0 >> 12;
-            self.0 ^= self.0 << 25;
-            self.0 ^= self.0 >> 27;
-            let u = self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11;
-            2.0 * (u as f64 / (1u64 << 53) as f64) - 1.0
-        }
-    }
+    use crate::band::test_rng::Rng;
 
     /// An unsymmetric, diagonally dominant band (`kl`, `ku`) of order `n − nb` plus `nb`
     /// border unknowns coupled to every core unknown, the border spread through the

@@ -457,6 +457,22 @@ pub(crate) fn sweep_columns(f: BandRef<'_>, y: &mut [f64], start: usize, flush: 
     }
 }
 
+/// The deterministic generator of the band solvers' test matrices.
+#[cfg(test)]
+pub(crate) mod test_rng {
+    /// xorshift64* (Marsaglia; Vigna's multiplier): values in [-1, 1).
+    pub(crate) struct Rng(pub(crate) u64);
+    impl Rng {
+        pub(crate) fn next(&mut self) -> f64 {
+            self.0 ^= self.0 >> 12;
+            self.0 ^= self.0 << 25;
+            self.0 ^= self.0 >> 27;
+            let u = self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11;
+            2.0 * (u as f64 / (1u64 << 53) as f64) - 1.0
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     //! The storage on its own: the accessor, the transpose, and the bandwidth rule.
