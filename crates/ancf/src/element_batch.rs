@@ -382,6 +382,34 @@ mod tests {
         }
     }
 
+    /// The one run-time choice of the nonlinear mode: the AVX build of the batched kernel
+    /// (no fused multiply-add) gives the same bits as the portable build, so the nonlinear
+    /// results do not depend on the x86-64 CPU. Exact comparison.
+    #[test]
+    #[cfg(target_arch = "x86_64")]
+    fn avx_and_portable_kernels_give_the_same_bits() {
+        if !std::arch::is_x86_feature_detected!("avx") {
+            return; // nothing to compare on this CPU
+        }
+        let sec = CableSection::circular(0.0128, 1.2e11, 8900.0, 2.0e5);
+        let lengths = [0.25, 0.3, 0.2, 0.25, 0.27, 0.22, 0.25, 0.31, 0.24];
+        let n = 4 * (lengths.len() + 1);
+        let q: Vec<f64> = (0..n)
+            .map(|i| match i % 4 {
+                0 => 0.25 * (i / 4) as f64 * 1.001,
+                2 => 1.0005,
+                _ => 0.01 * (0.37 * i as f64).sin(),
+            })
+            .collect();
+        let v: Vec<f64> = (0..n).map(|i| 0.2 * (1.1 * i as f64).cos()).collect();
+        let mut portable = vec![0.0; n];
+        super::wire_forces::<4>(&sec, 0.8, &lengths, &q, &v, &mut portable);
+        let mut avx = vec![0.0; n];
+        // SAFETY: AVX is available (checked above).
+        unsafe { super::wire_forces_avx(&sec, 0.8, &lengths, &q, &v, &mut avx) };
+        assert_eq!(portable, avx);
+    }
+
     #[test]
     fn short_state_is_an_error() {
         let sec = CableSection::circular(0.0128, 1.2e11, 8900.0, 0.0);
