@@ -904,7 +904,7 @@ mod tests {
     use super::{BandLdl, DiagPair};
     use nalgebra::{DMatrix, DVector};
 
-    use crate::band::test_rng::Rng;
+    use crate::band::test_rng::{rel_err, Rng};
 
     /// A symmetric, strictly diagonally dominant (so positive definite) band matrix of
     /// half-bandwidth `hb`, as CSR with sorted columns, with its dense copy; `perm` renumbers
@@ -947,14 +947,6 @@ mod tests {
     fn rhs(n: usize, seed: u64) -> Vec<f64> {
         let mut rng = Rng(seed);
         (0..n).map(|_| rng.next()).collect()
-    }
-
-    fn rel_err(x: &[f64], reference: &[f64]) -> f64 {
-        let scale = reference.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
-        x.iter()
-            .zip(reference)
-            .fold(0.0_f64, |m, (a, b)| m.max((a - b).abs()))
-            / scale
     }
 
     fn dense_solve(a: &DMatrix<f64>, b: &[f64]) -> Vec<f64> {

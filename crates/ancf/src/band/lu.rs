@@ -725,7 +725,7 @@ mod tests {
     use crate::sparse::SparsityPattern;
     use nalgebra::{DMatrix, DVector};
 
-    use crate::band::test_rng::Rng;
+    use crate::band::test_rng::{rel_err, Rng};
 
     /// An unsymmetric, diagonally dominant band (`kl`, `ku`) of order `n − nb` plus `nb`
     /// border unknowns coupled to every core unknown, the border spread through the
@@ -778,14 +778,6 @@ mod tests {
             values[pattern.find(i, j).expect("entry")] = a[(i, j)];
         }
         (pattern, values, a)
-    }
-
-    fn rel_err(x: &[f64], reference: &[f64]) -> f64 {
-        let scale = reference.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
-        x.iter()
-            .zip(reference)
-            .fold(0.0_f64, |m, (a, b)| m.max((a - b).abs()))
-            / scale
     }
 
     /// Bands wider below than above, wider above than below, one-sided, and with and

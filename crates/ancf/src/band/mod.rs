@@ -457,7 +457,7 @@ pub(crate) fn sweep_columns(f: BandRef<'_>, y: &mut [f64], start: usize, flush: 
     }
 }
 
-/// The deterministic generator of the band solvers' test matrices.
+/// The deterministic generator of the band solvers' test matrices, and their error measure.
 #[cfg(test)]
 pub(crate) mod test_rng {
     /// xorshift64* (Marsaglia; Vigna's multiplier): values in [-1, 1).
@@ -470,6 +470,15 @@ pub(crate) mod test_rng {
             let u = self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11;
             2.0 * (u as f64 / (1u64 << 53) as f64) - 1.0
         }
+    }
+
+    /// Largest |x − reference| relative to the largest |reference|.
+    pub(crate) fn rel_err(x: &[f64], reference: &[f64]) -> f64 {
+        let scale = reference.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+        x.iter()
+            .zip(reference)
+            .fold(0.0_f64, |m, (a, b)| m.max((a - b).abs()))
+            / scale
     }
 }
 
