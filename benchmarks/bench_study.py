@@ -15,6 +15,11 @@ under 5 % to a case of 1 s. Choose ``--duration`` so that one case takes about 1
 the machine. Numbers are only meaningful on an otherwise idle machine.
 
     python benchmarks/bench_study.py [--cases 20] [--duration 0.6] [--dask]
+    python benchmarks/bench_study.py --scenario en50318 --cases 4 [--linearized]
+
+With ``--scenario en50318`` the cases are a tolerance study of the EN 50318 catenary at
+300 km/h (dropper-length errors of 5 mm std, one seed per case), and the last line gives the
+engine's throughput per core in cases per hour.
 """
 
 from __future__ import annotations
@@ -33,14 +38,29 @@ import pantors.study as study
 from pantors.metrics import summary
 
 
-def _spec(cases: int, duration: float, element_length: float) -> dict[str, Any]:
+def _spec(
+    cases: int,
+    scenario: str,
+    duration: float | None,
+    element_length: float | None,
+    linearized: bool,
+) -> dict[str, Any]:
+    overrides: dict[str, Any] = {"speed_kmh": 300.0, "solver.linearized": linearized}
+    if duration is not None:
+        overrides["duration"] = duration
+    if element_length is not None:
+        overrides["wire.element_length"] = element_length
+    if scenario == "paper2013":
+        key = "body_vibration.seed"
+    else:
+        # A tolerance study of the catenary: dropper-length errors of 5 mm (std), one seed
+        # per case.
+        key = "wire.irregularity.seed"
+        overrides["wire.irregularity.dropper_length_std"] = 0.005
     return {
         "name": "bench",
-        "base": {
-            "scenario": "paper2013",
-            "overrides": {"duration": duration, "wire.element_length": element_length},
-        },
-        "grid": [{"key": "body_vibration.seed", "values": list(range(1, cases + 1))}],
+        "base": {"scenario": scenario, "overrides": overrides},
+        "grid": [{"key": key, "values": list(range(1, cases + 1))}],
     }
 
 
@@ -66,12 +86,23 @@ def _run(spec: dict[str, Any], tmp: Path, name: str, **kwargs: Any) -> tuple[flo
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cases", type=int, default=20)
-    parser.add_argument("--duration", type=float, default=0.6, help="simulated s per case")
-    parser.add_argument("--element-length", type=float, default=0.25, help="m")
+    parser.add_argument("--scenario", choices=("paper2013", "en50318"), default="paper2013")
+    parser.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        help="simulated s per case (default: 0.6 s on paper2013, the whole case on en50318)",
+    )
+    parser.add_argument(
+        "--element-length", type=float, default=None, help="m (default: the scenario's)"
+    )
+    parser.add_argument("--linearized", action="store_true", help="solver.linearized = true")
     parser.add_argument("--dask", action="store_true", help="also on a LocalCluster")
     args = parser.parse_args()
     warnings.simplefilter("ignore")
-    spec = _spec(args.cases, args.duration, args.element_length)
+    if args.duration is None and args.scenario == "paper2013":
+        args.duration = 0.6
+    spec = _spec(args.cases, args.scenario, args.duration, args.element_length, args.linearized)
     configs = [c.config for c in study.load_spec(spec).cases()]
     n = len(configs)
 
@@ -86,7 +117,8 @@ def main() -> None:
         metric.append(time.perf_counter() - start)
     t_bare = statistics.mean(bare)
     print(
-        f"{n} equal cases: paper2013, duration {args.duration} s, elements {args.element_length} m"
+        f"{n} equal cases: {args.scenario} at 300 km/h, duration {args.duration or 'whole'} s, "
+        f"elements {args.element_length or 'default'} m, linearized {args.linearized}"
     )
     print(f"bare run_case:           {t_bare:.4f} s per case (min {min(bare):.4f})")
     print(f"metrics (summary):       {statistics.mean(metric):.4f} s per case")
@@ -95,7 +127,7 @@ def main() -> None:
         tmp = Path(name)
         # warm up the imports of the engine (xarray, zarr) on a one-case study
         study.run(
-            {**spec, "grid": [{"key": "body_vibration.seed", "values": [0]}]},
+            {**spec, "grid": [{"key": spec["grid"][0]["key"], "values": [0]}]},
             tmp / "warm.zarr",
             workers=0,
             progress=False,
@@ -116,6 +148,7 @@ def main() -> None:
                 "from the first case to the last"
             )
         print(f"speed-up 2 vs 1 workers (local pool, steady): {rates[2] / rates[1]:.2f}x")
+        print(f"throughput per core (1 worker, steady): {3600 * rates[1]:.0f} cases per hour")
         if args.dask:
             from distributed import Client, LocalCluster
 

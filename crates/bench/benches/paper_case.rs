@@ -10,14 +10,13 @@
 //! After the benchmarks the real-time factor (simulated seconds per wall second) of the
 //! timed runs and the solver counters of one run are printed on stderr.
 
-use std::hint::black_box;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-use criterion::{Criterion, SamplingMode};
+use criterion::Criterion;
 use panto::body_vibration::BodyVibrationSpec;
 use panto::config::CaseConfig;
 use panto::controller::ControlSpec;
-use panto::simulation::{run_case, RunStats, Simulation};
+use pantors_bench::bench_cases;
 
 fn linearized(dt: f64) -> CaseConfig {
     let mut cfg = with_dt(paper_case(false), dt);
@@ -43,55 +42,6 @@ fn with_dt(mut cfg: CaseConfig, dt: f64) -> CaseConfig {
     cfg
 }
 
-/// One untimed-by-criterion run, split into preparation (`Simulation::new`: model,
-/// static solves, integrator set-up) and time stepping.
-struct Calibration {
-    setup: f64,
-    stepping: f64,
-    simulated: f64,
-    stats: RunStats,
-    mean_force: f64,
-    warnings: Vec<String>,
-}
-
-fn calibrate(cfg: &CaseConfig) -> Calibration {
-    let t0 = Instant::now();
-    let sim = Simulation::new(cfg).expect("paper case prepares");
-    let setup = t0.elapsed().as_secs_f64();
-    let t1 = Instant::now();
-    let out = sim.run().expect("paper case runs");
-    let stepping = t1.elapsed().as_secs_f64();
-    let n = out.first.contact_force.len().max(1) as f64;
-    Calibration {
-        setup,
-        stepping,
-        simulated: out.time.last().copied().unwrap_or(0.0),
-        stats: out.stats,
-        mean_force: out.first.contact_force.iter().sum::<f64>() / n,
-        warnings: out.warnings,
-    }
-}
-
-/// Wall time and simulated time of every run criterion timed.
-#[derive(Default)]
-struct Runs {
-    wall: Vec<f64>,
-    simulated: f64,
-}
-
-fn median(mut xs: Vec<f64>) -> f64 {
-    xs.sort_by(f64::total_cmp);
-    let n = xs.len();
-    if n == 0 {
-        return f64::NAN;
-    }
-    if n % 2 == 1 {
-        xs[n / 2]
-    } else {
-        0.5 * (xs[n / 2 - 1] + xs[n / 2])
-    }
-}
-
 fn main() {
     let mut c = Criterion::default()
         .sample_size(10)
@@ -105,84 +55,11 @@ fn main() {
         ("linearized", linearized(2e-4)),
         ("linearized_dt1e-4", linearized(1e-4)),
     ];
-    let calibrations: Vec<Calibration> = cases.iter().map(|(_, cfg)| calibrate(cfg)).collect();
-    let mut runs: Vec<Runs> = cases.iter().map(|_| Runs::default()).collect();
-
-    {
-        let mut g = c.benchmark_group("paper_case_300kmh");
-        g.sampling_mode(SamplingMode::Flat);
-        // Ten samples of exactly one run each: a target below 10 runs makes criterion's flat
-        // sampling take one iteration per sample (it then warns that 10 samples do not fit
-        // in the target time, which is expected here).
-        let shortest = calibrations
-            .iter()
-            .map(|k| k.setup + k.stepping)
-            .fold(f64::INFINITY, f64::min);
-        g.measurement_time(Duration::from_secs_f64((8.0 * shortest).max(0.1)));
-        for ((name, cfg), record) in cases.iter().zip(runs.iter_mut()) {
-            g.bench_function(*name, |b| {
-                b.iter_custom(|iters| {
-                    let mut total = Duration::ZERO;
-                    for _ in 0..iters {
-                        let t0 = Instant::now();
-                        let out = run_case(black_box(cfg)).expect("paper case runs");
-                        let dt = t0.elapsed();
-                        total += dt;
-                        record.wall.push(dt.as_secs_f64());
-                        record.simulated = out.time.last().copied().unwrap_or(0.0);
-                        black_box(&out);
-                    }
-                    total
-                })
-            });
-        }
-        g.finish();
-    }
-    c.final_summary();
-
-    eprintln!();
-    eprintln!(
-        "=== paper case at 300 km/h, 0.25 m elements, dt = 0.2 ms (cases *_dt1e-4: 0.1 ms) ==="
+    bench_cases(
+        &mut c,
+        "paper_case_300kmh",
+        "paper case at 300 km/h, 0.25 m elements, dt = 0.2 ms (cases *_dt1e-4: 0.1 ms)",
+        &cases,
     );
-    for (((name, _), cal), record) in cases.iter().zip(&calibrations).zip(&runs) {
-        let wall = median(record.wall.clone());
-        eprintln!("[{name}]");
-        eprintln!(
-            "  timed runs: {} (warm-up included), median wall {:.3} s for {:.3} s simulated: real-time factor {:.3}",
-            record.wall.len(),
-            wall,
-            record.simulated,
-            record.simulated / wall
-        );
-        eprintln!(
-            "  one run split: setup (build + static solves) {:.3} s, time stepping {:.3} s; \
-             real-time factor {:.3} overall, {:.3} for the stepping alone",
-            cal.setup,
-            cal.stepping,
-            cal.simulated / (cal.setup + cal.stepping),
-            cal.simulated / cal.stepping
-        );
-        let s = &cal.stats;
-        eprintln!(
-            "  solver stats: n_dofs {}, steps {}, Newton iterations {} ({:.3} per step, max {}), \
-             residuals {}, Jacobians {}, numeric factorizations {} (static {}), \
-             back-substitutions {}, symbolic analyses {}, static iterations {}",
-            s.n_dofs,
-            s.steps,
-            s.newton_iterations,
-            s.newton_iterations as f64 / s.steps.max(1) as f64,
-            s.max_iterations_in_step,
-            s.residual_evaluations,
-            s.jacobian_evaluations,
-            s.factorizations,
-            s.static_factorizations,
-            s.back_substitutions,
-            s.symbolic_analyses,
-            s.static_iterations
-        );
-        eprintln!(
-            "  mean contact force {:.3} N; warnings {:?}",
-            cal.mean_force, cal.warnings
-        );
-    }
+    c.final_summary();
 }
