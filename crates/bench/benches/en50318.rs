@@ -8,11 +8,8 @@
 //! After the benchmarks the real-time factor of the timed runs and the solver counters of
 //! one run are printed on stderr.
 
-use std::time::Duration;
-
-use criterion::Criterion;
 use panto::config::CaseConfig;
-use pantors_bench::bench_cases;
+use pantors_bench::{bench_cases, criterion};
 
 fn en50318(linearized: bool) -> CaseConfig {
     let mut cfg = CaseConfig::preset("en50318").expect("the en50318 preset parses");
@@ -22,10 +19,7 @@ fn en50318(linearized: bool) -> CaseConfig {
 }
 
 fn main() {
-    let mut c = Criterion::default()
-        .sample_size(10)
-        .warm_up_time(Duration::from_millis(500))
-        .configure_from_args();
+    let mut c = criterion();
     let cases = [("nonlinear", en50318(false)), ("linearized", en50318(true))];
     bench_cases(
         &mut c,

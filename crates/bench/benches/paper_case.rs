@@ -10,13 +10,10 @@
 //! After the benchmarks the real-time factor (simulated seconds per wall second) of the
 //! timed runs and the solver counters of one run are printed on stderr.
 
-use std::time::Duration;
-
-use criterion::Criterion;
 use panto::body_vibration::BodyVibrationSpec;
 use panto::config::CaseConfig;
 use panto::controller::ControlSpec;
-use pantors_bench::bench_cases;
+use pantors_bench::{bench_cases, criterion};
 
 fn linearized(dt: f64) -> CaseConfig {
     let mut cfg = with_dt(paper_case(false), dt);
@@ -43,10 +40,7 @@ fn with_dt(mut cfg: CaseConfig, dt: f64) -> CaseConfig {
 }
 
 fn main() {
-    let mut c = Criterion::default()
-        .sample_size(10)
-        .warm_up_time(Duration::from_millis(500))
-        .configure_from_args();
+    let mut c = criterion();
 
     let cases = [
         ("control_none", paper_case(false)),

@@ -75,6 +75,15 @@ pub fn median(mut xs: Vec<f64>) -> f64 {
     }
 }
 
+/// The criterion settings of the whole-case benchmarks: ten samples, a short warm-up, the
+/// command line's options on top.
+pub fn criterion() -> Criterion {
+    Criterion::default()
+        .sample_size(10)
+        .warm_up_time(Duration::from_millis(500))
+        .configure_from_args()
+}
+
 /// Benchmarks each of `cases` (name, configuration) as whole runs of
 /// `panto::simulation::run_case` in the criterion group `group`, ten samples of one run
 /// each, then prints under `title` the real-time factor of the timed runs and the solver
