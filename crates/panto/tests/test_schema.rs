@@ -3,7 +3,14 @@
 //! enforced by `CaseConfig::validate`, and the presets parsed from the same TOML files as the
 //! Python layer's.
 
-use panto::config::{schema_json, CaseConfig, PRESETS};
+use panto::ancf::schema::{self, Field};
+use panto::body_vibration::BodyVibrationSpec;
+use panto::config::{
+    schema_json, CaseConfig, ContactParams, OutputConfig, SolverConfig, WireConfig, PRESETS,
+    TOP_SCHEMA,
+};
+use panto::controller::ControlSpec;
+use panto::pantograph::PantographParams;
 use serde_json::{json, Value};
 
 fn schema() -> Value {
@@ -25,21 +32,21 @@ fn tables(s: &Value) -> Vec<(String, Option<String>, Value)> {
     out
 }
 
-/// The keys of a serialized table and of the schema's description of it, recursively.
-fn keys_match(path: &str, value: &Value, fields: &Value, missing: &mut Vec<String>) {
-    let f = fields.as_object().expect("fields");
-    for (k, v) in value.as_object().expect("table") {
-        if k == "kind" {
-            continue;
-        }
-        match f.get(k) {
-            None => missing.push(format!("{path}.{k} (in the type, not in the schema)")),
-            Some(d) if d["kind"] == "table" => {
-                keys_match(&format!("{path}.{k}"), v, &d["fields"], missing)
-            }
-            Some(_) => {}
-        }
-    }
+/// The core's field list of a table: the `SCHEMA` constant of its type (of its kind).
+fn rust_fields(section: &str, kind: Option<&str>) -> &'static [Field] {
+    let k = kind.unwrap_or("");
+    let fields = match section {
+        "" => Some(TOP_SCHEMA),
+        "wire" => WireConfig::schema(k),
+        "body_vibration" => BodyVibrationSpec::schema(k),
+        "control" => ControlSpec::schema(k),
+        "pantograph" => Some(PantographParams::SCHEMA),
+        "contact" => Some(ContactParams::SCHEMA),
+        "solver" => Some(SolverConfig::SCHEMA),
+        "output" => Some(OutputConfig::SCHEMA),
+        _ => None,
+    };
+    fields.unwrap_or_else(|| panic!("no schema for {section} {kind:?}"))
 }
 
 #[test]
@@ -73,7 +80,15 @@ fn schema_lists_every_field_of_every_type_with_its_serde_default() {
         } else {
             case[&section].clone()
         };
-        keys_match(&section, &value, &fields, &mut missing);
+        let mut typed = value.clone();
+        if let Some(t) = typed.as_object_mut() {
+            t.remove("kind");
+        }
+        missing.extend(
+            schema::unlisted(rust_fields(&section, kind.as_deref()), &typed)
+                .into_iter()
+                .map(|k| format!("{section}.{k} (kind {kind:?})")),
+        );
         for (name, f) in fields.as_object().expect("fields") {
             if let Some(d) = f.get("default") {
                 if f["kind"] == "table" {
