@@ -321,6 +321,25 @@ def test_scenario_files_of_any_content(data: bytes) -> None:
             _check_error(exc)
 
 
+@pytest.mark.core
+@settings(max_examples=hypothesis_examples(200))
+@given(st.one_of(st.sampled_from(["paper2013", "en50318"]), st.text(max_size=100)))
+def test_core_presets_of_any_name(name: str) -> None:
+    # The core's preset input (pantors._core.preset_json): a preset's resolved JSON, or a
+    # ConfigError naming `scenario`; never a crash.
+    from pantors import _native
+
+    core = _native.core("preset_json")
+    if name not in pantors.config.schema().presets:
+        with pytest.raises(ConfigError) as exc:
+            core.preset_json(name)
+        _check_error(exc.value)
+        assert exc.value.name == "scenario"
+        return
+    config = json.loads(core.preset_json(name))
+    assert pantors.config.validate_config(config)["speed_kmh"] == config["speed_kmh"]
+
+
 _SMALL = make_result(n=20, n_steps=40, n_holders=3)
 
 
