@@ -185,9 +185,10 @@ impl WireSectionParams {
         .non_negative(),
     ];
 
+    /// The rule between fields (T < EA/2); the ranges are checked with the catenary's
+    /// table, of which [`Self::SCHEMA`] is a nested table.
     fn validate(&self, wire: &str) -> Result<()> {
         let name = |field: &str| format!("wire.{wire}.{field}");
-        schema::check_typed(&format!("wire.{wire}"), self, Self::SCHEMA)?;
         if self.tension >= 0.5 * self.axial_stiffness {
             return Err(AncfError::invalid(
                 &name("tension"),

@@ -169,10 +169,12 @@ impl Irregularity {
             && self.steady_arm_stiffness_cv == 0.0
     }
 
-    /// Checks every field; errors name it as `<prefix>.irregularity.<field>`.
+    /// Checks the tables' rows and the PSD's RMS; errors name the field as
+    /// `<prefix>.irregularity.<field>`. The scalar ranges are checked with the wire's table
+    /// ([`Self::SCHEMA`] is nested in `TrolleyWireParams::SCHEMA` and
+    /// `CatenaryParams::SCHEMA`, whose `validate` calls this).
     pub fn validate(&self, prefix: &str) -> Result<()> {
         let name = |f: &str| format!("{prefix}.irregularity.{f}");
-        crate::schema::check_typed(&format!("{prefix}.irregularity"), self, Self::SCHEMA)?;
         check_table(&self.height_psd, 2, |row| row[0] > 0.0 && row[1] >= 0.0).map_err(
             |(row, what)| {
                 AncfError::invalid(
