@@ -12,6 +12,7 @@ pub use band::ldl as band_ldl;
 pub use band::lu as banded;
 pub mod catenary;
 pub mod dynamics;
+pub mod eigen;
 pub mod element;
 mod element_batch;
 pub mod error;

@@ -205,6 +205,11 @@ pub struct SolverConfig {
     /// switches) per step, [1, 1000]; a step still switching after them is accepted with
     /// its last pass, counted in `unsettled_steps` and reported as a warning.
     pub max_active_set_passes: usize,
+    /// Reduced (modal) model: the linearized model with the wire's coordinates replaced by
+    /// its natural modes up to `modal_max_frequency` (see [`crate::linearized::modal`]).
+    pub modal: bool,
+    /// Modal model: highest natural frequency kept, Hz, in (0, 2000].
+    pub modal_max_frequency: f64,
     /// Memory limit of the run, bytes: a case whose estimated peak memory (mesh, matrices,
     /// factorizations and output; [`crate::resources`]) exceeds it is refused before
     /// anything is allocated. Default 2 GB, in [1e7, 1e12].
@@ -225,6 +230,8 @@ impl Default for SolverConfig {
             increment_tolerance: d.increment_tolerance,
             linearized: false,
             max_active_set_passes: 50,
+            modal: false,
+            modal_max_frequency: 200.0,
             max_memory: crate::resources::DEFAULT_MAX_MEMORY,
         }
     }
@@ -251,6 +258,18 @@ impl SolverConfig {
         )
         .min(1.0)
         .max(1000.0),
+        Field::bool(
+            "modal",
+            "reduced model: the linearized model in the wire's natural modes up to \
+             modal_max_frequency, droppers and contact exact (docs/modal.md)",
+        ),
+        Field::float(
+            "modal_max_frequency",
+            "Hz",
+            "modal model: highest natural frequency of the wire kept",
+        )
+        .above(0.0)
+        .max(2000.0),
         Field::float(
             "max_memory",
             "bytes",

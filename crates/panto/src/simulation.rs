@@ -6,6 +6,7 @@ use crate::config::{CaseConfig, WireConfig};
 use crate::controller::Controller;
 use crate::coupled::{CoupledSystem, PantographUnit, Track};
 use crate::error::PantoError;
+use crate::linearized::modal::ModalStepper;
 use crate::linearized::LinearStepper;
 use ancf::{DynamicSystem, GeneralizedAlpha, StaticSettings, StaticSolver};
 use serde::Serialize;
@@ -70,8 +71,12 @@ pub struct RunStats {
     pub static_factorizations: usize,
     /// Back-substitutions with a factorization in the time loop (linear solves).
     pub back_substitutions: usize,
-    /// Whether the run used the linearized mode.
+    /// Whether the run used the linearized mode (or the modal model, which is linear).
     pub linearized: bool,
+    /// Modes of the modal model (0 unless `solver.modal`).
+    pub modes: usize,
+    /// Lanczos steps of the modal model's eigen solution (0 unless `solver.modal`).
+    pub lanczos_steps: usize,
     /// Of the retried steps, those taken as 2, 4 or 8 sub-steps (nonlinear mode).
     pub substepped_steps: usize,
     /// Steps accepted with an unsettled active set (linearized mode: the contact, link and
@@ -194,6 +199,8 @@ enum Stepper {
     Nonlinear(Box<GeneralizedAlpha>),
     /// The linearized mode ([`crate::linearized`]).
     Linear(Box<LinearStepper>),
+    /// The reduced (modal) model ([`crate::linearized::modal`]).
+    Modal(Box<ModalStepper>),
 }
 
 /// A prepared case: the coupled system in its static state and the integrator.
@@ -331,7 +338,20 @@ impl Simulation {
         // does not depend on the speed, and a static state with contact exists at every speed.
         let (q, static_iterations, stagnations, stagnation_residual) =
             static_state(&mut system, &mut statics, config, &settings, interrupt)?;
-        let stepper = if config.solver.linearized {
+        let stepper = if config.solver.modal {
+            let mut probes: Vec<usize> = support_dofs.clone();
+            probes.extend(&holder_dofs);
+            let mut l = ModalStepper::new(
+                &system,
+                &q,
+                config.solver.settings(),
+                config.solver.modal_max_frequency,
+                &probes,
+                &holder_links,
+            )?;
+            l.set_max_passes(config.solver.max_active_set_passes);
+            Stepper::Modal(Box::new(l))
+        } else if config.solver.linearized {
             let mut l = LinearStepper::new(&system, &q, config.solver.settings())?;
             l.set_max_passes(config.solver.max_active_set_passes);
             Stepper::Linear(Box::new(l))
@@ -372,7 +392,7 @@ impl Simulation {
         // Whole steps of dt and a shortened last step that ends the run at `duration`
         // exactly (in the nonlinear mode; the linearized mode's factorization is tied to dt,
         // so it stops at the last whole step, less than one step before the end).
-        let n_steps = if config.solver.linearized {
+        let n_steps = if config.solver.linearized || config.solver.modal {
             ((duration / dt) + 1e-9).floor().max(1.0) as usize
         } else {
             ((duration / dt) - 1e-9).ceil().max(1.0) as usize
@@ -415,7 +435,11 @@ impl Simulation {
         let lu = statics.lu_stats();
         sim.output.stats.factorizations = lu.numeric_factorizations;
         sim.output.stats.static_factorizations = lu.numeric_factorizations;
-        sim.output.stats.linearized = config.solver.linearized;
+        sim.output.stats.linearized = config.solver.linearized || config.solver.modal;
+        if let Stepper::Modal(l) = &sim.stepper {
+            sim.output.stats.modes = l.stats().modes;
+            sim.output.stats.lanczos_steps = l.stats().lanczos_steps;
+        }
         sim.output.stats.static_symbolic_analyses = lu.symbolic_analyses;
         sim.output.stats.band_fallbacks = lu.band_fallbacks;
         sim.output.stats.static_stagnations = stagnations;
@@ -432,7 +456,7 @@ impl Simulation {
     pub fn integrator(&self) -> Option<&GeneralizedAlpha> {
         match &self.stepper {
             Stepper::Nonlinear(g) => Some(g),
-            Stepper::Linear(_) => None,
+            Stepper::Linear(_) | Stepper::Modal(_) => None,
         }
     }
 
@@ -441,7 +465,7 @@ impl Simulation {
     pub fn integrator_mut(&mut self) -> Option<&mut GeneralizedAlpha> {
         match &mut self.stepper {
             Stepper::Nonlinear(g) => Some(g),
-            Stepper::Linear(_) => None,
+            Stepper::Linear(_) | Stepper::Modal(_) => None,
         }
     }
 
@@ -449,7 +473,7 @@ impl Simulation {
     pub fn linear_stepper(&self) -> Option<&LinearStepper> {
         match &self.stepper {
             Stepper::Linear(l) => Some(l),
-            Stepper::Nonlinear(_) => None,
+            Stepper::Nonlinear(_) | Stepper::Modal(_) => None,
         }
     }
 
@@ -457,7 +481,7 @@ impl Simulation {
     pub fn linear_stepper_mut(&mut self) -> Option<&mut LinearStepper> {
         match &mut self.stepper {
             Stepper::Linear(l) => Some(l),
-            Stepper::Nonlinear(_) => None,
+            Stepper::Nonlinear(_) | Stepper::Modal(_) => None,
         }
     }
 
@@ -466,22 +490,26 @@ impl Simulation {
         match &self.stepper {
             Stepper::Nonlinear(g) => g.time(),
             Stepper::Linear(l) => l.time(),
+            Stepper::Modal(l) => l.time(),
         }
     }
 
-    /// Current coordinates (wire, then pantographs).
+    /// Current coordinates (wire, then pantographs). In the modal model only the
+    /// pantographs' and the recorded probes' are current (elsewhere the static state).
     pub fn q(&mut self) -> &[f64] {
         match &mut self.stepper {
             Stepper::Nonlinear(g) => g.q(),
             Stepper::Linear(l) => l.q(),
+            Stepper::Modal(l) => l.q(),
         }
     }
 
-    /// Current velocities.
+    /// Current velocities (in the modal model, as of the last [`Simulation::q`]).
     pub fn v(&self) -> &[f64] {
         match &self.stepper {
             Stepper::Nonlinear(g) => g.v(),
             Stepper::Linear(l) => l.v(),
+            Stepper::Modal(l) => l.v(),
         }
     }
 
@@ -496,6 +524,14 @@ impl Simulation {
     }
 
     fn record(&mut self) {
+        let modal = if let Stepper::Modal(l) = &self.stepper {
+            for i in 0..self.holder_links.len() {
+                self.output.holder_force.push(l.probe_link_force(i));
+            }
+            true
+        } else {
+            false
+        };
         // The velocities are copied into a buffer of the run (no allocation after the
         // first record): the linearized stepper's q() needs a mutable borrow.
         let v_buf = &mut self.v_buf;
@@ -509,6 +545,11 @@ impl Simulation {
                 v_buf.clear();
                 v_buf.extend_from_slice(l.v());
                 (l.time(), l.q())
+            }
+            Stepper::Modal(l) => {
+                let t = l.time();
+                let q = l.q();
+                (t, q)
             }
         };
         let v: &[f64] = v_buf;
@@ -542,7 +583,9 @@ impl Simulation {
         for (k, &d) in self.holder_dofs.iter().enumerate() {
             o.holder_displacement.push(q[d] - self.z_ref[ns + k]);
         }
-        if let Some(m) = sys.model() {
+        if modal {
+            // Recorded above, from the modal model's link gradients.
+        } else if let Some(m) = sys.model() {
             for &l in &self.holder_links {
                 o.holder_force
                     .push(m.link_state(l, q, v).map_or(f64::NAN, |s| s.1));
@@ -569,6 +612,10 @@ impl Simulation {
                 (it, g.step_index(), g.time())
             }
             Stepper::Linear(l) => {
+                l.step(&mut self.system)?;
+                (1, l.step_index(), l.time())
+            }
+            Stepper::Modal(l) => {
                 l.step(&mut self.system)?;
                 (1, l.step_index(), l.time())
             }
@@ -636,6 +683,20 @@ impl Simulation {
                 st.back_substitutions = s.back_substitutions;
                 st.unsettled_steps = s.unsettled_steps;
                 st.band_fallbacks += s.band_fallbacks;
+                linear_report = Some((
+                    s.unsettled_steps,
+                    s.steps,
+                    l.first_unsettled_time(),
+                    l.max_passes(),
+                ));
+            }
+            Stepper::Modal(l) => {
+                let s = l.stats();
+                st.steps = s.steps;
+                st.newton_iterations = s.steps;
+                st.max_iterations_in_step = usize::from(s.steps > 0);
+                st.symbolic_analyses = 1 + st.static_symbolic_analyses;
+                st.unsettled_steps = s.unsettled_steps;
                 linear_report = Some((
                     s.unsettled_steps,
                     s.steps,

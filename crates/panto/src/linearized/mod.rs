@@ -176,6 +176,7 @@ struct Column {
 }
 
 mod kernels;
+pub mod modal;
 mod stepper;
 
 #[derive(Clone, Copy, PartialEq, Eq)]
@@ -206,10 +207,8 @@ struct Slot {
 
 struct LinUnit {
     offset: usize,
-    n: usize,
     strip: usize,
     frame: usize,
-    mass_diag: Vec<f64>,
     frame_stiffness: f64,
     frame_damping: f64,
     strip_col: usize,
@@ -335,85 +334,23 @@ impl LinearStepper {
         let step = ancf::AlphaParameters::new(settings.rho_inf).step(settings.dt);
         let (beta_p, gamma_p) = (step.beta_p, step.gamma_p);
 
-        // Base matrices on the coupled pattern: mass, wire Jacobians at (q_s, 0) (elements,
-        // end forces, links in their static state; the velocity Jacobian includes each wire's
-        // Rayleigh damping α·M + β·K₀, a constant matrix, so C·v is exact here), pantograph
-        // springs and dampers.
-        let pattern = system.pattern();
-        let nnz = pattern.nnz();
-        let m_vals = system.mass_values();
-        let mut k_c = vec![0.0; nnz];
-        let mut c_c = vec![0.0; nnz];
-        let zero = vec![0.0; n];
-        let mut f0 = vec![0.0; n];
-        let mut links = Vec::new();
-        let model = system.model();
-        if let Some(model) = model {
-            model.add_force_jacobian(q_s, &zero, 1.0, 0.0, &mut k_c)?;
-            model.add_force_jacobian(q_s, &zero, 0.0, 1.0, &mut c_c)?;
-            model.force(q_s, &zero, &mut f0)?;
-            for lin in model.link_linearizations() {
-                if lin.slack {
-                    let delta_s = lin.elongation(q_s);
-                    let taut_s = lin.is_taut(delta_s);
-                    links.push((lin, delta_s, taut_s));
-                }
-            }
-        }
-        let flexible = model.is_some();
-        let rest = BodyState::default();
-        for k in 0..system.n_units() {
-            system.add_pantograph_jacobian(k, 1.0, 0.0, &mut k_c);
-            system.add_pantograph_jacobian(k, 0.0, 1.0, &mut c_c);
-            // Constant pantograph forces at q_s (body at rest, no control, no contact).
-            system.pantograph_forces(k, q_s, &zero, Some(&rest), &mut f0);
-        }
-        let mut fixed = vec![false; n];
-        for &j in system.fixed_dofs() {
-            if j < n {
-                fixed[j] = true;
-                f0[j] = 0.0;
-            }
-        }
-
-        // Compact pattern (no pantograph–wire arrow: the contact is not in S0) as CSR.
-        let col_ptr = pattern.col_ptr();
-        let row_idx = pattern.row_idx();
-        let mut entries = Vec::with_capacity(nnz);
-        let mut count = vec![0usize; n + 1];
-        for c in 0..n {
-            for k in col_ptr[c]..col_ptr[c + 1] {
-                let r = row_idx[k];
-                let keep = r == c
-                    || (!fixed[r]
-                        && !fixed[c]
-                        && (m_vals[k] != 0.0 || k_c[k] != 0.0 || c_c[k] != 0.0));
-                if keep {
-                    entries.push((r, c, k));
-                    count[r + 1] += 1;
-                }
-            }
-        }
-        for r in 0..n {
-            count[r + 1] += count[r];
-        }
-        let row_ptr = count.clone();
-        let mut next = count;
+        let BaseMatrices {
+            row_ptr,
+            col_idx,
+            mc,
+            k_vals,
+            fixed,
+            f0,
+            links,
+            entries,
+            m_vals,
+            k_c,
+            c_c,
+        } = base_matrices(system, q_s)?;
         let total = entries.len();
-        let mut col_idx = vec![0usize; total];
-        let mut mc = vec![[0.0; 2]; total];
-        let mut k_vals = vec![0.0; total];
-        let mut s0_entries = Vec::with_capacity(total);
-        for &(r, c, k) in &entries {
-            let dst = next[r];
-            next[r] += 1;
-            col_idx[dst] = c;
-            if !(fixed[r] || fixed[c]) {
-                mc[dst] = [m_vals[k], c_c[k]];
-                k_vals[dst] = k_c[k];
-            }
-            s0_entries.push((r, c));
-        }
+        let flexible = system.model().is_some();
+        let rest = BodyState::default();
+        let m_vals = &m_vals[..];
         let s0_of = |r: usize, c: usize, k: usize| {
             if fixed[r] || fixed[c] {
                 if r == c {
@@ -440,6 +377,8 @@ impl LinearStepper {
                 (Factor::Band(band), Some(diag))
             }
             None => {
+                let s0_entries: Vec<(usize, usize)> =
+                    entries.iter().map(|&(r, c, _)| (r, c)).collect();
                 let s0_pattern = SparsityPattern::from_entries(n, &s0_entries)?;
                 let mut s0 = vec![0.0; s0_pattern.nnz()];
                 for &(r, c, k) in &entries {
@@ -563,10 +502,8 @@ impl LinearStepper {
             };
             me.units.push(LinUnit {
                 offset,
-                n: np,
                 strip: offset,
                 frame: offset + np - 1,
-                mass_diag: p.masses.clone(),
                 frame_stiffness: p.stiffnesses[np - 1],
                 frame_damping: p.dampings[np - 1],
                 strip_col,
@@ -618,26 +555,12 @@ impl LinearStepper {
 
         // Consistent initial accelerations of the pantograph masses.
         for k in 0..n_units {
-            let lu_ = &me.units[k];
-            let body0 = system.body_state(k, 0.0);
-            let last = system.last_contact(k);
-            let mut r = vec![0.0; lu_.n];
-            for (i, ri) in r.iter_mut().enumerate() {
-                *ri = me.f0[lu_.offset + i];
-            }
-            r[lu_.n - 1] -= lu_.body_force(&body0) + system.last_control_force(k);
-            if last.active {
-                // The contact force at t = 0 with the wire at rest, as in the nonlinear
-                // mode's initial accelerations: the static force (solved with a zero
-                // contact rate) plus the damper's convective part −c_c·V·z'.
-                let raw = last.force - me.contact_c * me.speed * last.wire_slope;
-                r[0] += raw.max(0.0);
-            }
-            for (i, ri) in r.iter().enumerate() {
-                let m = lu_.mass_diag[i];
-                if m > 0.0 {
-                    me.a[lu_.offset + i] = -ri / m;
-                    me.abar[lu_.offset + i] = -ri / m;
+            let acc = initial_pantograph_accelerations(system, k, &me.f0, me.contact_c);
+            let off = me.units[k].offset;
+            for (i, ai) in acc.into_iter().enumerate() {
+                if let Some(ai) = ai {
+                    me.a[off + i] = ai;
+                    me.abar[off + i] = ai;
                 }
             }
         }
@@ -787,4 +710,153 @@ impl LinearStepper {
         }
         e
     }
+}
+
+/// The linear model's constant matrices at the static state `q_s`, on the coupled pattern
+/// without the pantograph–wire arrow (the contact is not in them), as CSR: mass and damping
+/// (`mc`), stiffness (`k_vals`), zero in the rows and columns of fixed coordinates; the
+/// constant force `f0`, the slack-able links with their static elongation and state, and
+/// the pattern-ordered values for the sparse fallback.
+pub(super) struct BaseMatrices {
+    pub(super) row_ptr: Vec<usize>,
+    pub(super) col_idx: Vec<usize>,
+    pub(super) mc: Vec<[f64; 2]>,
+    pub(super) k_vals: Vec<f64>,
+    pub(super) fixed: Vec<bool>,
+    pub(super) f0: Vec<f64>,
+    pub(super) links: Vec<(LinkLinearization, f64, bool)>,
+    /// `(row, column, pattern index)` of each CSR entry.
+    pub(super) entries: Vec<(usize, usize, usize)>,
+    pub(super) m_vals: Vec<f64>,
+    pub(super) k_c: Vec<f64>,
+    pub(super) c_c: Vec<f64>,
+}
+
+/// Builds [`BaseMatrices`] for `system` about `q_s` (shared by both linear steppers).
+pub(super) fn base_matrices(
+    system: &CoupledSystem,
+    q_s: &[f64],
+) -> Result<BaseMatrices, PantoError> {
+    let n = system.n_dofs();
+    // Base matrices on the coupled pattern: mass, wire Jacobians at (q_s, 0) (elements,
+    // end forces, links in their static state; the velocity Jacobian includes each wire's
+    // Rayleigh damping α·M + β·K₀, a constant matrix, so C·v is exact here), pantograph
+    // springs and dampers.
+    let pattern = system.pattern();
+    let nnz = pattern.nnz();
+    let m_vals = system.mass_values();
+    let mut k_c = vec![0.0; nnz];
+    let mut c_c = vec![0.0; nnz];
+    let zero = vec![0.0; n];
+    let mut f0 = vec![0.0; n];
+    let mut links = Vec::new();
+    let model = system.model();
+    if let Some(model) = model {
+        model.add_force_jacobian(q_s, &zero, 1.0, 0.0, &mut k_c)?;
+        model.add_force_jacobian(q_s, &zero, 0.0, 1.0, &mut c_c)?;
+        model.force(q_s, &zero, &mut f0)?;
+        for lin in model.link_linearizations() {
+            if lin.slack {
+                let delta_s = lin.elongation(q_s);
+                let taut_s = lin.is_taut(delta_s);
+                links.push((lin, delta_s, taut_s));
+            }
+        }
+    }
+    let rest = BodyState::default();
+    for k in 0..system.n_units() {
+        system.add_pantograph_jacobian(k, 1.0, 0.0, &mut k_c);
+        system.add_pantograph_jacobian(k, 0.0, 1.0, &mut c_c);
+        // Constant pantograph forces at q_s (body at rest, no control, no contact).
+        system.pantograph_forces(k, q_s, &zero, Some(&rest), &mut f0);
+    }
+    let mut fixed = vec![false; n];
+    for &j in system.fixed_dofs() {
+        if j < n {
+            fixed[j] = true;
+            f0[j] = 0.0;
+        }
+    }
+
+    // Compact pattern (no pantograph–wire arrow: the contact is not in S0) as CSR.
+    let col_ptr = pattern.col_ptr();
+    let row_idx = pattern.row_idx();
+    let mut entries = Vec::with_capacity(nnz);
+    let mut count = vec![0usize; n + 1];
+    for c in 0..n {
+        for k in col_ptr[c]..col_ptr[c + 1] {
+            let r = row_idx[k];
+            let keep = r == c
+                || (!fixed[r] && !fixed[c] && (m_vals[k] != 0.0 || k_c[k] != 0.0 || c_c[k] != 0.0));
+            if keep {
+                entries.push((r, c, k));
+                count[r + 1] += 1;
+            }
+        }
+    }
+    for r in 0..n {
+        count[r + 1] += count[r];
+    }
+    let row_ptr = count.clone();
+    let mut next = count;
+    let total = entries.len();
+    let mut col_idx = vec![0usize; total];
+    let mut mc = vec![[0.0; 2]; total];
+    let mut k_vals = vec![0.0; total];
+    let mut s0_entries = Vec::with_capacity(total);
+    for &(r, c, k) in &entries {
+        let dst = next[r];
+        next[r] += 1;
+        col_idx[dst] = c;
+        if !(fixed[r] || fixed[c]) {
+            mc[dst] = [m_vals[k], c_c[k]];
+            k_vals[dst] = k_c[k];
+        }
+        s0_entries.push((r, c));
+    }
+    Ok(BaseMatrices {
+        row_ptr,
+        col_idx,
+        mc,
+        k_vals,
+        fixed,
+        f0,
+        links,
+        entries,
+        m_vals: m_vals.to_vec(),
+        k_c,
+        c_c,
+    })
+}
+
+/// The consistent initial accelerations of unit `k`'s masses (`None` for a massless one):
+/// the constant force `f0` at the static state, the roof's spring and damper at t = 0, the
+/// control force, and the contact force at t = 0 with the wire at rest, as in the nonlinear
+/// mode's initial accelerations (the static force, solved with a zero contact rate, plus the
+/// damper's convective part `−c_c·V·z'`).
+pub(super) fn initial_pantograph_accelerations(
+    system: &CoupledSystem,
+    k: usize,
+    f0: &[f64],
+    contact_c: f64,
+) -> Vec<Option<f64>> {
+    let Some(p) = system.pantograph(k) else {
+        return Vec::new();
+    };
+    let np = p.n();
+    let off = system.unit_offset(k);
+    let body0 = system.body_state(k, 0.0);
+    let last = system.last_contact(k);
+    let mut r: Vec<f64> = (0..np).map(|i| f0[off + i]).collect();
+    r[np - 1] -= p.stiffnesses[np - 1] * body0.displacement
+        + p.dampings[np - 1] * body0.velocity
+        + system.last_control_force(k);
+    if last.active {
+        let raw = last.force - contact_c * system.speed() * last.wire_slope;
+        r[0] += raw.max(0.0);
+    }
+    r.iter()
+        .zip(&p.masses)
+        .map(|(ri, &m)| if m > 0.0 { Some(-ri / m) } else { None })
+        .collect()
 }
