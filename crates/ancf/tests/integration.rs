@@ -5,6 +5,7 @@
 
 mod common;
 mod test_catenary;
+mod test_eigen;
 mod test_element;
 mod test_holder_preload;
 mod test_irregularity;

@@ -7,6 +7,7 @@ mod test_body_vibration;
 mod test_controller;
 mod test_coupled;
 mod test_linearized;
+mod test_modal;
 mod test_pantograph;
 mod test_schema;
 mod test_solver_reporting;

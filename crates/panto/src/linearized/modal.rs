@@ -67,6 +67,16 @@ enum Kind {
     Link(usize),
 }
 
+/// A functional or force on the wire's physical coordinates, for the residual flexibility:
+/// coefficients on the 8 coordinates of contact-wire element `e`, or a link's gradient
+/// `G` times `scale`.
+#[derive(Clone, Copy)]
+enum Phys {
+    Zero,
+    Elem { e: usize, coef: [f64; 8] },
+    Link { l: usize, scale: f64 },
+}
+
 /// A rank-one term over the reduced vector: `u·θ`, `θ = θ* + wᵀΔ`, `z = S0⁻¹u`; its three
 /// vectors live in the pools at `slot`.
 #[derive(Clone, Copy)]
@@ -75,6 +85,9 @@ struct Term {
     theta_star: f64,
     slot: usize,
     active: bool,
+    /// The position part of `w` and the force `u` on the physical wire coordinates.
+    wpos: Phys,
+    uphys: Phys,
 }
 
 struct Unit {
@@ -180,6 +193,23 @@ pub struct ModalStepper {
     units: Vec<Unit>,
     links: Vec<Link>,
     link_g: Vec<f64>,
+    /// Residual flexibility: `1/(ω² − σ)` of the kept modes; `(K − σM)⁻¹` on each contact
+    /// element's 8 coordinates (64 numbers an element); `(K − σM)⁻¹G` of each slack-able
+    /// link, of each probed coordinate and of each probed link (`n_w` numbers each).
+    wm: Vec<f64>,
+    contact_offset: usize,
+    kinv_el: Vec<f64>,
+    kinv_link: Vec<f64>,
+    kinv_probe: Vec<f64>,
+    kinv_plink: Vec<f64>,
+    nw: usize,
+    /// `Φᵀ` of each slot's position functional, and `wm ∘ Φᵀu`.
+    pool_pw: Vec<f64>,
+    pool_uw: Vec<f64>,
+    /// `Σ θ_b · wm ∘ Φᵀu_b` of the solved terms (the modal part of the residual).
+    s_vec: Vec<f64>,
+    scratch: Vec<f64>,
+
     /// Term pools: `w`, `u`, `z` of each slot, `r` numbers each.
     pool_w: Vec<f64>,
     pool_u: Vec<f64>,
@@ -473,6 +503,64 @@ impl ModalStepper {
             let at = plinks.len() * m;
             plinks.push((lin, ds, at));
         }
+        // Residual flexibility (module docs): columns of (K − σM)⁻¹.
+        let wm: Vec<f64> = om2.iter().map(|&w2| 1.0 / (w2 - shift)).collect();
+        let contact_offset = system.contact_offset();
+        let n_cn = system.n_contact_nodes();
+        let n_el = n_cn.saturating_sub(1);
+        let mut kinv_el = vec![0.0; n_el * 64];
+        let mut col = vec![0.0; nw];
+        for node in 0..n_cn {
+            for c in 0..4 {
+                let wc = coord[contact_offset + 4 * node + c];
+                if wc == NONE {
+                    continue;
+                }
+                col.fill(0.0);
+                col[wc] = 1.0;
+                ldl.solve(&mut col);
+                for (e, local) in [(node.wrapping_sub(1), 4 + c), (node, c)] {
+                    if e < n_el {
+                        for b in 0..8 {
+                            let cb = coord[contact_offset + 4 * e + b];
+                            if cb != NONE {
+                                kinv_el[e * 64 + local * 8 + b] = col[cb];
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        let mut solve_gradient = |lin: &LinkLinearization, out: &mut Vec<f64>| {
+            col.fill(0.0);
+            for (&j, &gj) in lin.dofs.iter().zip(&lin.gradient) {
+                let c = coord[j];
+                if c != NONE {
+                    col[c] += gj;
+                }
+            }
+            ldl.solve(&mut col);
+            out.extend_from_slice(&col);
+        };
+        let mut kinv_link = Vec::with_capacity(mlinks.len() * nw);
+        for link in &mlinks {
+            solve_gradient(&link.lin, &mut kinv_link);
+        }
+        let mut kinv_plink = Vec::with_capacity(plinks.len() * nw);
+        for (lin, _, _) in &plinks {
+            solve_gradient(lin, &mut kinv_plink);
+        }
+        let mut kinv_probe = Vec::with_capacity(probe_dofs.len() * nw);
+        for &d in probe_dofs {
+            col.fill(0.0);
+            if let Some(&c) = coord.get(d) {
+                if c != NONE {
+                    col[c] = 1.0;
+                    ldl.solve(&mut col);
+                }
+            }
+            kinv_probe.extend_from_slice(&col);
+        }
         let cap = 2 * units.len() + mlinks.len();
         let pool = cap;
         let mut me = Self {
@@ -511,6 +599,17 @@ impl ModalStepper {
             units,
             links: mlinks,
             link_g,
+            wm,
+            contact_offset,
+            kinv_el,
+            kinv_link,
+            kinv_probe,
+            kinv_plink,
+            nw,
+            pool_pw: vec![0.0; pool * m],
+            pool_uw: vec![0.0; pool * m],
+            s_vec: vec![0.0; m],
+            scratch: vec![0.0; m],
             pool_w: vec![0.0; pool * r],
             pool_u: vec![0.0; pool * r],
             pool_z: vec![0.0; pool * r],
@@ -649,11 +748,22 @@ impl ModalStepper {
                 let raw = sys.contact_law(pen, rate);
                 self.units[k].pen_star = pen;
                 let active = self.units[k].contact_active;
+                let e = (geo.first_dof - self.contact_offset) / 4;
+                let mut cw = [0.0; 8];
+                let mut cu = [0.0; 8];
+                for j in 0..8 {
+                    cw[j] = -kc * geo.gradient[j] - cc * vt * geo.slope_gradient[j];
+                    cu[j] = -geo.gradient[j];
+                }
+                let wpos = Phys::Elem { e, coef: cw };
+                self.set_residual_slot(s, &wpos);
                 self.terms.push(Term {
                     kind: Kind::Contact(k),
                     theta_star: raw,
                     slot: s,
                     active,
+                    wpos,
+                    uphys: Phys::Elem { e, coef: cu },
                 });
             }
         }
@@ -665,10 +775,17 @@ impl ModalStepper {
             let (frame, strip) = (u.frame, u.strip);
             let mut theta_star = u.fc0 - u.fc_slope * u.m_ref;
             let slope = u.fc_slope;
+            let mut wpos = Phys::Zero;
             match u.endogenous {
                 Some(MeasuredSignal::ContactForce) if u.contact_active && self.contact_enabled => {
                     if let Some(t) = self.terms.iter().find(|t| t.kind == Kind::Contact(k)) {
                         theta_star += slope * t.theta_star;
+                        if let Phys::Elem { e, coef } = t.wpos {
+                            wpos = Phys::Elem {
+                                e,
+                                coef: coef.map(|c| slope * c),
+                            };
+                        }
                         let src = t.slot;
                         for i in 0..r {
                             self.pool_w[s * r + i] = slope * self.pool_w[src * r + i];
@@ -684,11 +801,14 @@ impl ModalStepper {
             }
             self.pool_u[s * r + frame] = -1.0;
             self.solve_slot(s);
+            self.set_residual_slot(s, &wpos);
             self.terms.push(Term {
                 kind: Kind::Control(k),
                 theta_star,
                 slot: s,
                 active: true,
+                wpos,
+                uphys: Phys::Zero,
             });
         }
         let m = self.m;
@@ -719,11 +839,18 @@ impl ModalStepper {
                 u[k] = sigma * g[k];
                 z[k] = u[k] / self.s0m[k];
             }
+            let wpos = Phys::Link {
+                l,
+                scale: lin.stiffness,
+            };
+            self.set_residual_slot(s, &wpos);
             self.terms.push(Term {
                 kind: Kind::Link(l),
                 theta_star: n_star,
                 slot: s,
                 active: true,
+                wpos,
+                uphys: Phys::Link { l, scale: sigma },
             });
         }
     }
@@ -753,7 +880,8 @@ impl ModalStepper {
             self.rhs_small[a] = ta.theta_star + self.w_base(wa);
             for b in 0..n {
                 let tb = self.terms[self.solved[b]];
-                let v = dot(wa, Self::slot(&self.pool_z, tb.slot, r));
+                let v = dot(wa, Self::slot(&self.pool_z, tb.slot, r))
+                    + self.residual(&ta.wpos, ta.slot, &tb);
                 self.mat[a * n + b] = v + if a == b { 1.0 } else { 0.0 };
             }
         }
@@ -762,20 +890,150 @@ impl ModalStepper {
         Ok(())
     }
 
-    /// `θ* + wᵀΔ` at the current solution, `w` from pool `pool` slot `s`.
-    fn functional(&self, theta_star: f64, w: &[f64]) -> f64 {
-        let r = self.r;
+    /// `θ* + wᵀΔ` at the current solution, for the term in slot `slot` (its `w`, or with
+    /// `pen` its `u`, the penetration's gradient), with the residual part of `wpos`.
+    fn functional(&self, theta_star: f64, slot: usize, pen: bool, wpos: &Phys) -> f64 {
+        let (m, r) = (self.m, self.r);
+        let w = if pen {
+            Self::slot(&self.pool_u, slot, r)
+        } else {
+            Self::slot(&self.pool_w, slot, r)
+        };
+        // Φᵀwpos: the pool's for w; for the penetration, u's modal part itself.
+        let pw = if pen {
+            &self.pool_u[slot * r..slot * r + m]
+        } else {
+            &self.pool_pw[slot * m..(slot + 1) * m]
+        };
         let mut v = theta_star + self.w_base(w);
         for (a, &i) in self.solved.iter().enumerate() {
-            v -= dot(w, Self::slot(&self.pool_z, self.terms[i].slot, r)) * self.theta[a];
+            let tb = &self.terms[i];
+            let res = self.residual_with(wpos, pw, tb);
+            v -= (dot(w, Self::slot(&self.pool_z, tb.slot, r)) + res) * self.theta[a];
         }
         v
     }
 
-    /// `y1 = y_b − Σ θ·z`.
+    /// Projects `p` on the modes: `Φᵀp` into `out` (length m).
+    fn project(&self, p: &Phys, out: &mut [f64]) {
+        out.fill(0.0);
+        match *p {
+            Phys::Zero => {}
+            Phys::Elem { e, coef } => {
+                let first = self.contact_offset + 4 * e;
+                for (j, &c) in coef.iter().enumerate() {
+                    self.basis.add_row(first + j, c, out);
+                }
+            }
+            Phys::Link { l, scale } => {
+                let off = self.links[l].g_off;
+                axpy(scale, &self.link_g[off..off + self.m], out);
+            }
+        }
+    }
+
+    /// `bᵀv` for a vector `v` over the wire coordinates.
+    fn apply_phys(&self, b: &Phys, v: &[f64]) -> f64 {
+        let at = |full: usize| {
+            let c = self.basis.coord[full];
+            if c == NONE {
+                0.0
+            } else {
+                v[c]
+            }
+        };
+        match *b {
+            Phys::Zero => 0.0,
+            Phys::Elem { e, coef } => {
+                let first = self.contact_offset + 4 * e;
+                coef.iter()
+                    .enumerate()
+                    .map(|(j, &c)| c * at(first + j))
+                    .sum()
+            }
+            Phys::Link { l, scale } => {
+                let lin = &self.links[l].lin;
+                scale
+                    * lin
+                        .dofs
+                        .iter()
+                        .zip(&lin.gradient)
+                        .map(|(&j, &g)| g * at(j))
+                        .sum::<f64>()
+            }
+        }
+    }
+
+    /// `aᵀ(K − σM)⁻¹b`: within one contact element from its block; with a link from the
+    /// link's column; between two different elements 0 (the residual flexibility is local,
+    /// and two pantographs are never on one element).
+    fn kinv_pair(&self, a: &Phys, b: &Phys) -> f64 {
+        let nw = self.nw;
+        match (*a, *b) {
+            (Phys::Zero, _) | (_, Phys::Zero) => 0.0,
+            (Phys::Elem { e: ea, coef: ca }, Phys::Elem { e: eb, coef: cb }) => {
+                if ea != eb {
+                    return 0.0;
+                }
+                let blk = &self.kinv_el[ea * 64..(ea + 1) * 64];
+                let mut s = 0.0;
+                for i in 0..8 {
+                    for j in 0..8 {
+                        s += ca[i] * blk[i * 8 + j] * cb[j];
+                    }
+                }
+                s
+            }
+            (Phys::Link { l, scale }, other) | (other, Phys::Link { l, scale }) => {
+                scale * self.apply_phys(&other, &self.kinv_link[l * nw..(l + 1) * nw])
+            }
+        }
+    }
+
+    /// `R(wpos, u_b)`, the residual flexibility `wposᵀ[(K − σM)⁻¹ − Φ(Ω² − σ)⁻¹Φᵀ]u_b`,
+    /// with `Φᵀwpos` from the pool at `slot`.
+    fn residual(&self, wpos: &Phys, slot: usize, tb: &Term) -> f64 {
+        let m = self.m;
+        self.residual_with(wpos, &self.pool_pw[slot * m..(slot + 1) * m], tb)
+    }
+
+    /// [`Self::residual`] with `Φᵀwpos` given as `pw`.
+    fn residual_with(&self, wpos: &Phys, pw: &[f64], tb: &Term) -> f64 {
+        if matches!(wpos, Phys::Zero) || matches!(tb.uphys, Phys::Zero) {
+            return 0.0;
+        }
+        let m = self.m;
+        let uw = &self.pool_uw[tb.slot * m..(tb.slot + 1) * m];
+        self.kinv_pair(wpos, &tb.uphys) - dot(pw, uw)
+    }
+
+    /// Fills the residual pools of slot `s`: `Φᵀwpos` and `wm ∘ Φᵀu` (u's modal part is
+    /// already in the `u` pool).
+    fn set_residual_slot(&mut self, s: usize, wpos: &Phys) {
+        let (m, r) = (self.m, self.r);
+        let mut pw = std::mem::take(&mut self.pool_pw);
+        self.project(wpos, &mut pw[s * m..(s + 1) * m]);
+        self.pool_pw = pw;
+        for k in 0..m {
+            self.pool_uw[s * m + k] = self.wm[k] * self.pool_u[s * r + k];
+        }
+    }
+
+    /// The residual displacement's value for a functional `p`, `−Σ θ_b R(p, u_b)`, from
+    /// `Φᵀp` (`proj`) and `pᵀ(K − σM)⁻¹u_b` (`kinv`).
+    fn residual_value(&self, proj: &[f64], kinv: impl Fn(&Phys) -> f64) -> f64 {
+        let mut v = dot(proj, &self.s_vec);
+        for (a, &i) in self.solved.iter().enumerate() {
+            v -= self.theta[a] * kinv(&self.terms[i].uphys);
+        }
+        v
+    }
+
+    /// `y1 = y_b − Σ θ·z`, and the modal part of the residual, `s = Σ θ·wm ∘ Φᵀu`.
     fn combine(&mut self) {
-        let r = self.r;
+        let (m, r) = (self.m, self.r);
         self.y1.copy_from_slice(&self.yb);
+        self.s_vec.fill(0.0);
         for (a, &i) in self.solved.iter().enumerate() {
             let s = self.terms[i].slot;
             axpy(
@@ -783,6 +1041,13 @@ impl ModalStepper {
                 &self.pool_z[s * r..(s + 1) * r],
                 &mut self.y1,
             );
+            if !matches!(self.terms[i].uphys, Phys::Zero) {
+                axpy(
+                    self.theta[a],
+                    &self.pool_uw[s * m..(s + 1) * m],
+                    &mut self.s_vec,
+                );
+            }
         }
     }
 
@@ -859,15 +1124,13 @@ impl ModalStepper {
             for ti in 0..self.terms.len() {
                 let t = self.terms[ti];
                 if let Kind::Contact(k) = t.kind {
-                    let w = Self::slot(&self.pool_w, t.slot, r);
                     let raw = if t.active {
                         let a = self.solved.iter().position(|&i| i == ti).unwrap_or(0);
                         self.theta[a]
                     } else {
-                        self.functional(t.theta_star, w)
+                        self.functional(t.theta_star, t.slot, false, &t.wpos)
                     };
-                    let pen = self
-                        .functional(self.units[k].pen_star, Self::slot(&self.pool_u, t.slot, r));
+                    let pen = self.functional(self.units[k].pen_star, t.slot, true, &t.uphys);
                     let now = pen > 0.0 && raw > 0.0;
                     self.units[k].raw = raw;
                     if now != t.active {
@@ -881,7 +1144,10 @@ impl ModalStepper {
                 for l in 0..self.links.len() {
                     let link = &self.links[l];
                     let g = &self.link_g[link.g_off..link.g_off + m];
-                    let delta = link.delta_s + dot(g, &self.y1[..m]);
+                    let me_l = Phys::Link { l, scale: 1.0 };
+                    let delta = link.delta_s
+                        + dot(g, &self.y1[..m])
+                        + self.residual_value(g, |u| self.kinv_pair(&me_l, u));
                     let taut = link.lin.is_taut(delta);
                     let sigma = i8::from(taut) - i8::from(link.taut_s);
                     if sigma != link.sigma {
@@ -939,7 +1205,15 @@ impl ModalStepper {
         self.step += 1;
         self.stats.steps += 1;
         for k in 0..self.units.len() {
-            let [z, zdot, slope, pen, rate] = self.contact_kinematics(k, &self.y, &self.v);
+            let [mut z, mut zdot, mut slope, mut pen, mut rate] =
+                self.contact_kinematics(k, &self.y, &self.v);
+            // The residual displacement under the contact (positions only: quasi-static).
+            let (dz, ds) = self.contact_residual(k);
+            z += dz;
+            pen -= dz;
+            slope += ds;
+            zdot += self.speed * ds;
+            rate -= self.speed * ds;
             let u = &self.units[k];
             let active = self.contact_enabled && u.contact_active;
             let force = if active {
@@ -977,6 +1251,27 @@ impl ModalStepper {
         sys.measured_signal(k, strip, f, &BodyState::default())
     }
 
+    /// The residual displacement's height and slope at unit `k`'s contact point.
+    fn contact_residual(&mut self, k: usize) -> (f64, f64) {
+        if self.solved.is_empty() {
+            return (0.0, 0.0);
+        }
+        let geo = self.units[k].geo;
+        let e = (geo.first_dof - self.contact_offset) / 4;
+        let mut out = [0.0; 2];
+        let mut proj = std::mem::take(&mut self.scratch);
+        for (o, coef) in out.iter_mut().zip([geo.gradient, geo.slope_gradient]) {
+            let p = Phys::Elem {
+                e,
+                coef: std::array::from_fn(|j| coef[j]),
+            };
+            self.project(&p, &mut proj);
+            *o = self.residual_value(&proj, |u| self.kinv_pair(&p, u));
+        }
+        self.scratch = proj;
+        (out[0], out[1])
+    }
+
     /// Simulated time, s.
     pub fn time(&self) -> f64 {
         self.t
@@ -995,8 +1290,14 @@ impl ModalStepper {
             self.q_out[d] = self.q_s[d] + self.y[m + j];
             self.v_out[d] = self.v[m + j];
         }
-        for &d in &self.probe_full {
-            self.q_out[d] = self.q_s[d] + self.basis.value(d, &self.y);
+        let nw = self.nw;
+        for (i, &d) in self.probe_full.iter().enumerate() {
+            let mut x = self.basis.value(d, &self.y);
+            if let Some(row) = self.basis.row(d) {
+                let kv = &self.kinv_probe[i * nw..(i + 1) * nw];
+                x += self.residual_value(row, |u| self.apply_phys(u, kv));
+            }
+            self.q_out[d] = self.q_s[d] + x;
             self.v_out[d] = self.basis.value(d, &self.v);
         }
         &self.q_out
@@ -1004,7 +1305,7 @@ impl ModalStepper {
 
     /// The velocities of [`ModalStepper::q`] (call that first).
     pub fn v(&self) -> &[f64] {
-        &self.v_out
+        self.v_out.as_slice()
     }
 
     /// The force of probed link `i` (in the order given to [`ModalStepper::new`]), N.
@@ -1014,7 +1315,8 @@ impl ModalStepper {
             return f64::NAN;
         };
         let g = &self.probe_link_g[*off..off + m];
-        let d = delta_s + dot(g, &self.y[..m]);
+        let kv = &self.kinv_plink[i * self.nw..(i + 1) * self.nw];
+        let d = delta_s + dot(g, &self.y[..m]) + self.residual_value(g, |u| self.apply_phys(u, kv));
         if lin.is_taut(d) {
             lin.preload + lin.stiffness * d + lin.damping * dot(g, &self.v[..m])
         } else {
