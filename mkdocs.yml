@@ -80,6 +80,7 @@ nav:
       - Transfer functions against the paper: transfer_functions.md
       - Identification, in detail: identification.md
       - Linearized mode: linearized.md
+      - Modal model (experimental): modal.md
       - Performance: performance.md
       - Comparison with Exudyn: exudyn_comparison.md
   - About these docs: about-docs.md

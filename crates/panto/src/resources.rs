@@ -231,6 +231,15 @@ impl ResourceEstimate {
             // matrices by diagonals and the pantograph columns.
             matrices += 48.0 * nnz + 8.0 * n * (6.0 * mesh.bandwidth + 3.0 + masses) + lu_band;
         }
+        if config.solver.modal {
+            // The modal stepper: CSR copies and the band LDLᵀ of K − σM as above, the
+            // Lanczos basis at its step limit (min(n, 6000) vectors), the modes by rows
+            // (at most as many), and the residual-flexibility columns of the links and the
+            // probes (one n-vector each).
+            let basis = n * n.min(6000.0);
+            let columns = n * (2.0 * mesh.wire_links + mesh.supports + mesh.holders);
+            matrices += 48.0 * nnz + lu_band + 8.0 * (2.0 * basis + columns);
+        }
         // The pattern is built from a list of (row, col) entries (16 bytes each) with a
         // row-index array of the same length: a transient peak while the model exists.
         let build = model + 24.0 * (64.0 * mesh.elements + 256.0 * mesh.wire_links + arrow);
