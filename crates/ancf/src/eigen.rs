@@ -89,8 +89,9 @@ impl Modes {
     }
 }
 
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    // Four partial sums, so that the loop vectorizes.
+/// `aᵀb` with four partial sums, so that the loop vectorizes (the shared dot product of
+/// the eigen solver and the modal stepper).
+pub fn dot(a: &[f64], b: &[f64]) -> f64 {
     let mut s = [0.0; 4];
     let (ca, ra) = a.as_chunks::<4>();
     let (cb, rb) = b.as_chunks::<4>();

@@ -10,6 +10,19 @@ use panto::body_vibration::BodyVibrationSpec;
 use panto::config::{CaseConfig, WireConfig};
 use panto::simulation::run_case;
 
+/// The paper's case without body motion, wire damping and drag, for `duration` s.
+fn undamped_paper(duration: f64) -> CaseConfig {
+    let mut cfg = CaseConfig::paper2013(300.0);
+    cfg.body_vibration = BodyVibrationSpec::None;
+    cfg.duration = Some(duration);
+    if let WireConfig::Trolley(w) = &mut cfg.wire {
+        w.damping_parameter = 0.0;
+        w.drag_coefficient = 0.0;
+    }
+    cfg.solver.linearized = true;
+    cfg
+}
+
 fn max_diff(a: &[f64], b: &[f64]) -> f64 {
     assert_eq!(a.len(), b.len());
     a.iter()
@@ -25,15 +38,10 @@ fn max_diff(a: &[f64], b: &[f64]) -> f64 {
 /// to 1e-9 m and the holder forces to 1e-6 of the peak contact force.
 #[test]
 fn all_modes_reproduce_the_linearized_mode() {
-    let mut cfg = CaseConfig::paper2013(300.0);
-    cfg.body_vibration = BodyVibrationSpec::None;
-    cfg.duration = Some(0.3);
+    let mut cfg = undamped_paper(0.3);
     if let WireConfig::Trolley(w) = &mut cfg.wire {
         w.element_length = 1.0;
-        w.damping_parameter = 0.0;
-        w.drag_coefficient = 0.0;
     }
-    cfg.solver.linearized = true;
     let lin = run_case(&cfg).expect("linearized run");
     let mut mc = cfg.clone();
     mc.solver.linearized = false;
@@ -70,14 +78,7 @@ fn fixed_count(cfg: &CaseConfig) -> usize {
 /// mode is below the cut.
 #[test]
 fn truncated_modes_keep_the_statistics() {
-    let mut cfg = CaseConfig::paper2013(300.0);
-    cfg.body_vibration = BodyVibrationSpec::None;
-    cfg.duration = Some(0.6);
-    if let WireConfig::Trolley(w) = &mut cfg.wire {
-        w.damping_parameter = 0.0;
-        w.drag_coefficient = 0.0;
-    }
-    cfg.solver.linearized = true;
+    let cfg = undamped_paper(0.6);
     let lin = run_case(&cfg).expect("linearized run");
     let mut mc = cfg.clone();
     mc.solver.linearized = false;

@@ -803,7 +803,6 @@ pub(super) fn base_matrices(
     let mut col_idx = vec![0usize; total];
     let mut mc = vec![[0.0; 2]; total];
     let mut k_vals = vec![0.0; total];
-    let mut s0_entries = Vec::with_capacity(total);
     for &(r, c, k) in &entries {
         let dst = next[r];
         next[r] += 1;
@@ -812,7 +811,6 @@ pub(super) fn base_matrices(
             mc[dst] = [m_vals[k], c_c[k]];
             k_vals[dst] = k_c[k];
         }
-        s0_entries.push((r, c));
     }
     Ok(BaseMatrices {
         row_ptr,

@@ -29,7 +29,7 @@ use crate::controller::MeasuredSignal;
 use crate::coupled::{ContactPoint, ContactState, CoupledSystem};
 use crate::error::PantoError;
 use ancf::band_ldl::BandLdl;
-use ancf::eigen::{lowest_modes, EigenSettings};
+use ancf::eigen::{dot, lowest_modes, EigenSettings};
 use ancf::model::linearize::LinkLinearization;
 use ancf::{AlphaStep, DynamicSettings, DynamicSystem};
 
@@ -228,22 +228,6 @@ pub struct ModalStepper {
     stats: ModalStats,
     max_passes: usize,
     first_unsettled: Option<f64>,
-}
-
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let mut s = [0.0; 4];
-    let (ca, ra) = a.as_chunks::<4>();
-    let (cb, rb) = b.as_chunks::<4>();
-    for (x, y) in ca.iter().zip(cb) {
-        for l in 0..4 {
-            s[l] += x[l] * y[l];
-        }
-    }
-    let mut t = (s[0] + s[1]) + (s[2] + s[3]);
-    for (x, y) in ra.iter().zip(rb) {
-        t += x * y;
-    }
-    t
 }
 
 fn axpy(a: f64, x: &[f64], y: &mut [f64]) {
