@@ -285,6 +285,23 @@ fn nonzero_range(v: &[f64]) -> (usize, usize) {
     }
 }
 
+/// The older part of a row's dot product in [`solve_rows`]. Short rows (a single wire's band,
+/// up to 11 entries) run as one chain, which the processor overlaps across rows; longer ones
+/// (a catenary's, about 24) with the four accumulators of [`dot`], which cut the chain
+/// (EN 50318 nonlinear: 0.82 of the time of one chain; paper case unchanged).
+#[inline(always)]
+fn row_dot(a: &[f64], b: &[f64]) -> f64 {
+    if a.len() >= 12 {
+        dot(a, b)
+    } else {
+        let mut s = 0.0;
+        for (x, y) in a.iter().zip(b) {
+            s += x * y;
+        }
+        s
+    }
+}
+
 /// Solves `L·D·Û y = y` in place with `rows`, the transpose of the factor: its upper
 /// block is `L` by rows (`lrow`, row `i` holds `L(i, i−kl) … L(i, i−1)`, zero-padded), its
 /// lower block `Û` by rows (`urow`, row `i` holds `Û(i, i+1) … Û(i, i+ku)`), its diagonal
@@ -314,11 +331,7 @@ fn solve_rows(rows: &BandStorage, y: &mut [f64]) {
         for i in head..m {
             let row = &lrow[i * kl..(i + 1) * kl];
             let (rest, newest) = row.split_at(kl - 1);
-            let window = &y[i - kl..i - 1];
-            let mut s = 0.0;
-            for (a, b) in rest.iter().zip(window) {
-                s += a * b;
-            }
+            let s = row_dot(rest, &y[i - kl..i - 1]);
             let yi = (y[i] - s) - newest[0] * prev;
             y[i] = yi;
             prev = yi;
@@ -344,11 +357,7 @@ fn solve_rows(rows: &BandStorage, y: &mut [f64]) {
     for i in (0..m - tail).rev() {
         let row = &urow[i * ku..(i + 1) * ku];
         let (newest, rest) = row.split_at(1);
-        let window = &y[i + 2..i + 1 + ku];
-        let mut s = 0.0;
-        for (a, b) in rest.iter().zip(window) {
-            s += a * b;
-        }
+        let s = row_dot(rest, &y[i + 2..i + 1 + ku]);
         let xi = (y[i] * dinv[i] - s) - newest[0] * next;
         y[i] = xi;
         next = xi;
