@@ -17,6 +17,19 @@
 //! `ρ∞ = 1` gives `α_m = α_f = ½`, `γ = ½`, `β = ¼`: the trapezoidal rule (average
 //! acceleration), which conserves the energy of linear undamped systems.
 //!
+//! # Predictor
+//! Newton starts from the state that the scheme's formulas give for a predicted end-of-step
+//! acceleration: the cubic through the last four accelerations of steps of the same length,
+//! `a_{n+1} ≈ 4a_n − 6a_{n−1} + 4a_{n−2} − a_{n−3}` (the quadratic, linear or constant one
+//! while fewer are known: after [`GeneralizedAlpha::initialize`], a split step or a change of
+//! the step length). The converged step does not depend on the predictor, up to the Newton
+//! tolerance; a closer start leaves a smaller error when the test below accepts an iterate.
+//! On the `en50318` scenario (dt = 2e-4 s, 300 km/h) the first increment, `‖Δq_1‖∞`, falls
+//! from about 1e-5 to 7e-7 with it (its largest entries are the slopes `∂z/∂s` of the
+//! wires, which vibrate at a few hundred hertz, resolved by the step), and the contact-force
+//! figures agree with a run converged to a residual of 1e-10 to 0.001 % (0.01 % for the
+//! minimum with the constant-acceleration predictor).
+//!
 //! # Convergence test
 //! A step is accepted when the residual, scaled by the system's force scale, is below
 //! [`DynamicSettings::tolerance`], or, with modified Newton, when the iterate is estimated to
@@ -26,13 +39,23 @@
 //! Ordinary Differential Equations II*, §IV.8). Before the second iteration of a step `θ` is
 //! not known; the estimate of the previous step is used, raised to the power 0.8 so that it
 //! drifts towards 1 until it is measured again. The test saves the residual evaluation after
-//! the last correction: with the constant-acceleration predictor, most steps of the paper's
-//! case take one residual evaluation and one back-substitution.
+//! the last correction.
+//!
+//! A step takes two iterations when the kept matrix contracts too little for the first
+//! increment: on the `en50318` scenario `θ ≈ 4e-3` with the constant-acceleration
+//! predictor (`θ` grows by about 1e-4 per step after a factorization, as the wires move away
+//! from the state of the kept matrix, and levels off), so that `η‖Δq_1‖ ≈ 3e-8` m > 1e-8 m in
+//! almost every step, even with the `θ` of the step itself; the largest entries of the second
+//! increment are the slopes `∂x/∂s` (the axial strain, stiff, with a contraction of about
+//! 0.4). A refactorization costs about 27 iterations there, so the step keeps two
+//! iterations.
 //!
 //! The iteration matrix has a fixed sparsity pattern; its symbolic LU factorization is
 //! computed once in [`GeneralizedAlpha::new`]. With `modified_newton` the numeric factorization
 //! is also kept across iterations and steps, and renewed only when the residual stops
-//! falling fast (ratio above [`DynamicSettings::refactor_ratio`]).
+//! falling fast between two iterates (ratio above [`DynamicSettings::refactor_ratio`]); the
+//! ratio from the predictor's residual to the first iterate's measures the predictor, not the
+//! matrix, and is not tested.
 
 use crate::sparse::SparseLu;
 use crate::system::{norm_inf, DynamicSystem, FixedDofFilter, SolverStats};
@@ -52,7 +75,8 @@ pub struct DynamicSettings {
     pub max_iterations: usize,
     /// Keep the factorization across iterations and steps while Newton converges.
     pub modified_newton: bool,
-    /// With modified Newton: refactorize when ‖r_{k+1}‖ > ratio·‖r_k‖.
+    /// With modified Newton: refactorize when ‖r_{k+1}‖ > ratio·‖r_k‖, `k ≥ 1` (`r_0`, the
+    /// residual of the predictor, is not compared).
     pub refactor_ratio: f64,
     /// Increment test, m (0 = off): the step is also accepted, without evaluating the
     /// residual again, when the estimated distance of the iterate from the solution,
@@ -356,6 +380,19 @@ impl AlphaStep {
         )
     }
 
+    /// The predictor of one coordinate for a predicted end-of-step acceleration `a_next`:
+    /// `(q*, v*)` from `(q_n, v_n, a_n, ā_n)` with `ā_{n+1}` of
+    /// [`averaged_acceleration`](Self::averaged_acceleration)`(a_n, a_next, ā_n)`.
+    /// [`predict`](Self::predict) is the case `a_next = a_n`.
+    #[inline(always)]
+    pub fn predict_with(&self, q: f64, v: f64, a: f64, abar: f64, a_next: f64) -> (f64, f64) {
+        let abar1 = self.averaged_acceleration(a, a_next, abar);
+        (
+            q + self.h * v + self.cq0 * abar + self.cq1 * abar1,
+            v + self.cv0 * abar + self.cv1 * abar1,
+        )
+    }
+
     /// The velocity and acceleration after a position increment `d` of the step's unknown:
     /// `(v + γ'd, a + β'd)`.
     #[inline(always)]
@@ -408,7 +445,25 @@ pub struct GeneralizedAlpha {
     forced_substeps: usize,
     /// Length of the last step, s (the kept factorization is for it).
     last_h: f64,
+    /// The accelerations before the current one, `a_{n−1}, a_{n−2}, a_{n−3}` (the first
+    /// [`Self::history_len`] are valid), at the spacing [`Self::history_h`]: the predictor
+    /// extrapolates them.
+    history: [Vec<f64>; PREDICTOR_ORDER],
+    history_len: usize,
+    history_h: f64,
 }
+
+/// Degree of the polynomial through the last accelerations that the predictor extrapolates
+/// (module documentation); lower while fewer accelerations are known.
+const PREDICTOR_ORDER: usize = 3;
+
+/// Coefficients of the extrapolation `a_{n+1} ≈ Σ c_k a_{n−k}` by the polynomial of degree
+/// `p` through `a_n, …, a_{n−p}` (row `p − 1`; `(−1)^k·C(p+1, k+1)`).
+const EXTRAPOLATION: [[f64; PREDICTOR_ORDER + 1]; PREDICTOR_ORDER] = [
+    [2.0, -1.0, 0.0, 0.0],
+    [3.0, -3.0, 1.0, 0.0],
+    [4.0, -6.0, 4.0, -1.0],
+];
 
 impl GeneralizedAlpha {
     /// Prepares the integrator for `system`: parameters, symbolic factorization, buffers.
@@ -462,6 +517,9 @@ impl GeneralizedAlpha {
             eta: 1.0,
             forced_substeps: 0,
             last_h: settings.dt,
+            history: std::array::from_fn(|_| vec![0.0; n]),
+            history_len: 0,
+            history_h: settings.dt,
         })
     }
 
@@ -501,6 +559,7 @@ impl GeneralizedAlpha {
         self.factor_valid = false;
         self.a.copy_from_slice(&self.r);
         self.abar.copy_from_slice(&self.r);
+        self.history_len = 0;
         if !norm_inf(&self.a).is_finite() {
             return Err(AncfError::NonFinite {
                 time: t0,
@@ -536,17 +595,42 @@ impl GeneralizedAlpha {
         let t1 = self.t + h;
         let step = self.alpha.step(h);
         let (beta_p, gamma_p) = (step.beta_p, step.gamma_p);
-        // Predictor: constant acceleration.
-        for ((((tq, tv), ta), (&q, &v)), (&a, &abar)) in self
-            .tq
-            .iter_mut()
-            .zip(self.tv.iter_mut())
-            .zip(self.ta.iter_mut())
-            .zip(self.q.iter().zip(&self.v))
-            .zip(self.a.iter().zip(&self.abar))
-        {
-            (*tq, *tv) = step.predict(q, v, a, abar);
-            *ta = a;
+        // Predictor: the acceleration extrapolated from the last ones at this spacing
+        // (constant without a history).
+        let order = if self.history_h == h {
+            self.history_len.min(PREDICTOR_ORDER)
+        } else {
+            0
+        };
+        if order == 0 {
+            for ((((tq, tv), ta), (&q, &v)), (&a, &abar)) in self
+                .tq
+                .iter_mut()
+                .zip(self.tv.iter_mut())
+                .zip(self.ta.iter_mut())
+                .zip(self.q.iter().zip(&self.v))
+                .zip(self.a.iter().zip(&self.abar))
+            {
+                (*tq, *tv) = step.predict(q, v, a, abar);
+                *ta = a;
+            }
+        } else {
+            let c = EXTRAPOLATION[order - 1];
+            let [h1, h2, h3] = &self.history;
+            for (i, (((tq, tv), ta), (&q, &v))) in self
+                .tq
+                .iter_mut()
+                .zip(self.tv.iter_mut())
+                .zip(self.ta.iter_mut())
+                .zip(self.q.iter().zip(&self.v))
+                .enumerate()
+            {
+                let a = self.a[i];
+                // Unused coefficients are 0 (and their history entries finite).
+                let next = c[0] * a + c[1] * h1[i] + c[2] * h2[i] + c[3] * h3[i];
+                (*tq, *tv) = step.predict_with(q, v, a, self.abar[i], next);
+                *ta = next;
+            }
         }
         for &j in system.fixed_dofs() {
             self.ta[j] = 0.0;
@@ -588,7 +672,9 @@ impl GeneralizedAlpha {
                     iterations,
                 });
             }
-            let slow = res > self.settings.refactor_ratio * prev;
+            // The first ratio, from the predictor to the first iterate, measures the
+            // predictor, not the kept matrix: the test starts with the second.
+            let slow = iterations >= 2 && res > self.settings.refactor_ratio * prev;
             if !modified || !self.factor_valid || (slow && !fresh) {
                 let mass = system.mass_values();
                 for (v, m) in self.values.iter_mut().zip(mass) {
@@ -653,6 +739,15 @@ impl GeneralizedAlpha {
         std::mem::swap(&mut self.v, &mut self.tv);
         std::mem::swap(&mut self.a, &mut self.ta);
         std::mem::swap(&mut self.abar, &mut self.tabar);
+        // `ta` now holds the acceleration at the step's start.
+        self.history.rotate_right(1);
+        self.history[0].copy_from_slice(&self.ta);
+        self.history_len = if self.history_h == h {
+            (self.history_len + 1).min(PREDICTOR_ORDER)
+        } else {
+            1
+        };
+        self.history_h = h;
         self.t = t1;
         self.stats.newton_iterations += iterations;
         Ok(iterations)
@@ -673,6 +768,7 @@ impl GeneralizedAlpha {
         self.abar.copy_from_slice(&self.saved_abar);
         self.t = self.saved_t;
         self.factor_valid = false;
+        self.history_len = 0;
     }
 
     /// Advances one step of length `dt`; returns the Newton iterations it took.
