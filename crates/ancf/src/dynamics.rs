@@ -617,18 +617,22 @@ impl GeneralizedAlpha {
         } else {
             let c = EXTRAPOLATION[order - 1];
             let [h1, h2, h3] = &self.history;
-            for (i, (((tq, tv), ta), (&q, &v))) in self
+            for ((((tq, tv), ta), (&q, &v)), ((&a, &abar), ((&a1, &a2), &a3))) in self
                 .tq
                 .iter_mut()
                 .zip(self.tv.iter_mut())
                 .zip(self.ta.iter_mut())
                 .zip(self.q.iter().zip(&self.v))
-                .enumerate()
+                .zip(
+                    self.a
+                        .iter()
+                        .zip(&self.abar)
+                        .zip(h1.iter().zip(h2.iter()).zip(h3.iter())),
+                )
             {
-                let a = self.a[i];
                 // Unused coefficients are 0 (and their history entries finite).
-                let next = c[0] * a + c[1] * h1[i] + c[2] * h2[i] + c[3] * h3[i];
-                (*tq, *tv) = step.predict_with(q, v, a, self.abar[i], next);
+                let next = c[0] * a + c[1] * a1 + c[2] * a2 + c[3] * a3;
+                (*tq, *tv) = step.predict_with(q, v, a, abar, next);
                 *ta = next;
             }
         }
