@@ -47,8 +47,9 @@
 //! from the state of the kept matrix, and levels off), so that `η‖Δq_1‖ ≈ 3e-8` m > 1e-8 m in
 //! almost every step, even with the `θ` of the step itself; the largest entries of the second
 //! increment are the slopes `∂x/∂s` (the axial strain, stiff, with a contraction of about
-//! 0.4). A refactorization costs about 27 iterations there, so the step keeps two
-//! iterations.
+//! 0.4). A refactorization costs some 20 to 30 iterations there (wall time), so the step
+//! keeps two iterations; with the extrapolating predictor the first increment is smaller but
+//! the error it leaves is still about 2e-8 (1.98 iterations per step).
 //!
 //! The iteration matrix has a fixed sparsity pattern; its symbolic LU factorization is
 //! computed once in [`GeneralizedAlpha::new`]. With `modified_newton` the numeric factorization
