@@ -285,6 +285,25 @@ fn nonzero_range(v: &[f64]) -> (usize, usize) {
     }
 }
 
+/// [`solve_rows`] compiled for AVX where the CPU has it (wider registers for the same four
+/// accumulators: no fused multiply-add, so the same bits as the baseline build), else the
+/// baseline build.
+fn solve_rows_dispatch(rows: &BandStorage, y: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx") {
+        // SAFETY: the CPU supports AVX (checked just above).
+        unsafe { solve_rows_avx(rows, y) };
+        return;
+    }
+    solve_rows(rows, y);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+fn solve_rows_avx(rows: &BandStorage, y: &mut [f64]) {
+    solve_rows(rows, y);
+}
+
 /// The older part of a row's dot product in [`solve_rows`]. Short rows (a single wire's band,
 /// up to 11 entries) run as one chain, which the processor overlaps across rows; longer ones
 /// (a catenary's, about 24) with the four accumulators of [`dot`], which cut the chain
@@ -311,6 +330,7 @@ fn row_dot(a: &[f64], b: &[f64]) -> f64 {
 /// computed, minus the newest one, which is kept in a register. The dependency from one row
 /// to the next is then a single multiply and subtract; the rest of the dot product can be
 /// computed ahead by the processor.
+#[inline(always)]
 fn solve_rows(rows: &BandStorage, y: &mut [f64]) {
     let (kl, ku) = (rows.ku(), rows.kl());
     let (lrow, urow, dinv) = (rows.upper(), rows.lower(), rows.diag());
@@ -689,7 +709,7 @@ impl BandedLu {
         let (x, rest) = extra.split_at(m * nb);
         let (c, s) = rest.split_at(m * nb);
         let (y, z) = w.split_at_mut(m);
-        solve_rows(&self.rows, y);
+        solve_rows_dispatch(&self.rows, y);
         if nb > 0 {
             for (a, za) in z.iter_mut().enumerate() {
                 let (lo, hi) = self.c_range[a];
