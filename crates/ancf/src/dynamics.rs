@@ -22,8 +22,13 @@
 //! acceleration: the cubic through the last four accelerations of steps of the same length,
 //! `a_{n+1} ≈ 4a_n − 6a_{n−1} + 4a_{n−2} − a_{n−3}` (the quadratic, linear or constant one
 //! while fewer are known: after [`GeneralizedAlpha::initialize`], a split step or a change of
-//! the step length). The converged step does not depend on the predictor, up to the Newton
-//! tolerance; a closer start leaves a smaller error when the test below accepts an iterate.
+//! the step length). After every step the extrapolation and the constant acceleration are
+//! both compared with the converged acceleration (largest entry of the difference), and the
+//! next step uses the one that was closer: where the accelerations are rough (the paper's
+//! case at dt = 1e-4 s, where the cubic amplifies their step-to-step noise and took 1.42
+//! Newton iterations per step against 1.23), the constant predictor is kept; at dt = 2e-4 s
+//! the extrapolation wins on most steps (paper case 1.835 → 1.576 iterations per step).
+//! The converged step does not depend on the predictor, up to the Newton tolerance; a closer start leaves a smaller error when the test below accepts an iterate.
 //! On the `en50318` scenario (dt = 2e-4 s, 300 km/h) the first increment, `‖Δq_1‖∞`, falls
 //! from about 1e-5 to 7e-7 with it (its largest entries are the slopes `∂z/∂s` of the
 //! wires, which vibrate at a few hundred hertz, resolved by the step), and the contact-force
@@ -452,6 +457,9 @@ pub struct GeneralizedAlpha {
     history: [Vec<f64>; PREDICTOR_ORDER],
     history_len: usize,
     history_h: f64,
+    /// Whether the next step extrapolates (the extrapolation was closer than the constant
+    /// acceleration on the last step that could compare them).
+    extrapolate: bool,
 }
 
 /// Degree of the polynomial through the last accelerations that the predictor extrapolates
@@ -521,6 +529,7 @@ impl GeneralizedAlpha {
             history: std::array::from_fn(|_| vec![0.0; n]),
             history_len: 0,
             history_h: settings.dt,
+            extrapolate: true,
         })
     }
 
@@ -598,11 +607,12 @@ impl GeneralizedAlpha {
         let (beta_p, gamma_p) = (step.beta_p, step.gamma_p);
         // Predictor: the acceleration extrapolated from the last ones at this spacing
         // (constant without a history).
-        let order = if self.history_h == h {
+        let available = if self.history_h == h {
             self.history_len.min(PREDICTOR_ORDER)
         } else {
             0
         };
+        let order = if self.extrapolate { available } else { 0 };
         if order == 0 {
             for ((((tq, tv), ta), (&q, &v)), (&a, &abar)) in self
                 .tq
@@ -739,6 +749,25 @@ impl GeneralizedAlpha {
             .zip(self.ta.iter().zip(&self.abar))
         {
             *tabar = step.averaged_acceleration(a, ta, abar);
+        }
+        // Which predictor would have been closer to this step's converged acceleration:
+        // the constant one or the extrapolation (whichever was used); the next step takes
+        // that one.
+        if available > 0 {
+            let c = EXTRAPOLATION[available - 1];
+            let [h1, h2, h3] = &self.history;
+            let (mut e_const, mut e_ext) = (0.0_f64, 0.0_f64);
+            for ((&a1, &a0), ((&p1, &p2), &p3)) in self
+                .ta
+                .iter()
+                .zip(&self.a)
+                .zip(h1.iter().zip(h2.iter()).zip(h3.iter()))
+            {
+                let next = c[0] * a0 + c[1] * p1 + c[2] * p2 + c[3] * p3;
+                e_const = e_const.max((a1 - a0).abs());
+                e_ext = e_ext.max((a1 - next).abs());
+            }
+            self.extrapolate = e_ext < e_const;
         }
         std::mem::swap(&mut self.q, &mut self.tq);
         std::mem::swap(&mut self.v, &mut self.tv);
