@@ -753,7 +753,9 @@ impl GeneralizedAlpha {
         // Which predictor would have been closer to this step's converged acceleration:
         // the constant one or the extrapolation (whichever was used); the next step takes
         // that one.
-        if available > 0 {
+        // Compared on every eighth step only (the pass reads five vectors; the choice changes
+        // slowly).
+        if available > 0 && step_index.is_multiple_of(8) {
             let c = EXTRAPOLATION[available - 1];
             let [h1, h2, h3] = &self.history;
             let (mut e_const, mut e_ext) = (0.0_f64, 0.0_f64);
