@@ -8,7 +8,8 @@
 //! recurrence in that inner product (Ericsson & Ruhe, "The spectral transformation Lanczos
 //! method", Math. Comp. 35, 1980; Parlett, *The Symmetric Eigenvalue Problem*, ch. 13)
 //! builds an `M`-orthonormal basis `Q` and a tridiagonal `T = QᵀM·A·Q`; every new vector is
-//! reorthogonalized against the whole basis twice (classical Gram–Schmidt, "twice is
+//! reorthogonalized against the whole basis by classical Gram–Schmidt, a second time only
+//! when the first pass removed more than 30 % of its norm (Kahan–Parlett, "twice is
 //! enough"), so no copies of converged Ritz values appear. A Ritz pair `(θ, y = Q·s)` of `A`
 //! has the residual `‖A·y − θ·y‖_M = β_j·|s_j|`, the Lanczos error bound; it is taken as
 //! converged when that bound is below `tolerance·θ`.
@@ -107,8 +108,81 @@ pub fn dot(a: &[f64], b: &[f64]) -> f64 {
     t
 }
 
-/// The Ritz values and the last components of the eigenvectors of the leading `k × k`
-/// block of the tridiagonal `(alpha, beta)`, with `S` if `vectors`.
+/// The eigenvalues (unsorted) of the symmetric tridiagonal with diagonal `diag` and
+/// off-diagonal `off` (one shorter), and the last component of each eigenvector: implicit
+/// QL with Wilkinson shifts (the EISPACK `tql2` iteration; Wilkinson & Reinsch, *Handbook
+/// for Automatic Computation II*, 1971), the rotations applied to the last row of the
+/// eigenvector matrix only.
+fn tridiagonal_last_row(diag: &[f64], off: &[f64]) -> Result<(Vec<f64>, Vec<f64>)> {
+    let n = diag.len();
+    let mut d = diag.to_vec();
+    let mut e = vec![0.0; n];
+    e[..off.len().min(n)].copy_from_slice(&off[..off.len().min(n)]);
+    let mut z = vec![0.0; n];
+    if n == 0 {
+        return Ok((d, z));
+    }
+    z[n - 1] = 1.0;
+    for l in 0..n {
+        let mut iterations = 0;
+        loop {
+            let mut m = l;
+            while m + 1 < n {
+                let dd = d[m].abs() + d[m + 1].abs();
+                if e[m].abs() <= f64::EPSILON * dd {
+                    break;
+                }
+                m += 1;
+            }
+            if m == l {
+                break;
+            }
+            iterations += 1;
+            if iterations > 100 {
+                return Err(AncfError::internal("tridiagonal QL did not converge"));
+            }
+            let mut g = (d[l + 1] - d[l]) / (2.0 * e[l]);
+            let mut r = g.hypot(1.0);
+            g = d[m] - d[l] + e[l] / (g + r.copysign(g));
+            let (mut s, mut c, mut p) = (1.0, 1.0, 0.0);
+            let mut i = m;
+            let mut deflated = false;
+            while i > l {
+                i -= 1;
+                let f = s * e[i];
+                let b = c * e[i];
+                r = f.hypot(g);
+                e[i + 1] = r;
+                if r == 0.0 {
+                    d[i + 1] -= p;
+                    e[m] = 0.0;
+                    deflated = true;
+                    break;
+                }
+                s = f / r;
+                c = g / r;
+                g = d[i + 1] - p;
+                r = (d[i] - g) * s + 2.0 * c * b;
+                p = s * r;
+                d[i + 1] = g + p;
+                g = c * r - b;
+                let zf = z[i + 1];
+                z[i + 1] = s * z[i] + c * zf;
+                z[i] = c * z[i] - s * zf;
+            }
+            if deflated {
+                continue;
+            }
+            d[l] -= p;
+            e[l] = g;
+            e[m] = 0.0;
+        }
+    }
+    Ok((d, z))
+}
+
+/// The eigenvalues (ascending) and eigenvectors of the leading `k × k` block of the
+/// tridiagonal `(alpha, beta)`.
 fn tridiagonal_eigen(alpha: &[f64], beta: &[f64], k: usize) -> Result<(Vec<f64>, faer::Mat<f64>)> {
     let mut t = faer::Mat::<f64>::zeros(k, k);
     for i in 0..k {
@@ -204,10 +278,21 @@ where
         solves += 1;
         let a = dot(&w, &mw);
         alpha.push(a);
-        // Full reorthogonalization against q_0 .. q_j, twice (this removes the three-term
-        // recurrence's α q_j and β q_{j−1} as well).
+        // The three-term recurrence, then reorthogonalization against q_0 .. q_j by classical
+        // Gram–Schmidt, repeated once only if it removed much of the vector (Kahan–Parlett:
+        // "twice is enough"; Parlett, ch. 6.9).
+        let b_prev = beta.last().copied().unwrap_or(0.0);
+        for (i, x) in w.iter_mut().enumerate() {
+            *x -= a * q[j * n + i];
+        }
+        if j > 0 {
+            for (i, x) in w.iter_mut().enumerate() {
+                *x -= b_prev * q[(j - 1) * n + i];
+            }
+        }
+        mass(&w, &mut mw);
+        let mut norm = dot(&w, &mw).max(0.0).sqrt();
         for _ in 0..2 {
-            mass(&w, &mut mw);
             let basis = MatRef::from_column_major_slice(&q[..(j + 1) * n], n, j + 1);
             {
                 let cm = MatMut::from_column_major_slice_mut(&mut c[..=j], j + 1, 1);
@@ -229,29 +314,39 @@ where
                 -1.0,
                 Par::Seq,
             );
+            mass(&w, &mut mw);
+            let after = dot(&w, &mw).max(0.0).sqrt();
+            let enough = after >= 0.7 * norm;
+            norm = after;
+            if enough {
+                break;
+            }
         }
-        mass(&w, &mut mw);
-        let b = dot(&w, &mw).max(0.0).sqrt();
+        let b = norm;
         steps = j + 1;
         let exhausted =
             !(b.is_finite() && b > 1e-14 * a.abs().max(f64::MIN_POSITIVE)) || steps == n;
         beta.push(if exhausted { 0.0 } else { b });
         if steps == next_check || exhausted || steps == max_steps {
-            let (theta, s) = tridiagonal_eigen(&alpha, &beta, steps)?;
+            // The check needs the Ritz values and the last components of their vectors
+            // only: implicit QL on the tridiagonal, carrying one row (O(steps²)).
+            let (theta, last) = tridiagonal_last_row(&alpha, &beta[..steps - 1])?;
+            let mut order: Vec<usize> = (0..steps).collect();
+            order.sort_by(|&x, &y| theta[x].total_cmp(&theta[y]));
             let bj = beta[steps - 1];
             // Ritz values of A in descending θ: ascending λ.
-            let mut wanted = Vec::new();
+            let mut n_wanted = 0;
             let mut settled = exhausted;
             let mut all_conv = true;
-            for i in (0..steps).rev() {
+            for &i in order.iter().rev() {
                 let th = theta[i];
                 if th <= 0.0 {
                     break;
                 }
                 let lambda = shift + 1.0 / th;
-                let conv = bj * s[(steps - 1, i)].abs() <= tolerance * th;
+                let conv = bj * last[i].abs() <= tolerance * th;
                 if lambda <= max_value {
-                    wanted.push(i);
+                    n_wanted += 1;
                     all_conv &= conv;
                 } else {
                     settled |= conv;
@@ -259,6 +354,11 @@ where
                 }
             }
             if exhausted || (all_conv && settled) {
+                let (theta, s) = tridiagonal_eigen(&alpha, &beta, steps)?;
+                let wanted: Vec<usize> = (0..steps)
+                    .rev()
+                    .take_while(|&i| theta[i] > 0.0 && shift + 1.0 / theta[i] <= max_value)
+                    .collect();
                 result = Some((theta, s, wanted));
                 break;
             }
@@ -268,8 +368,7 @@ where
                     max_value,
                     &format!(
                         "a cut whose eigenvalues converge within {max_steps} Lanczos steps \
-                         ({} Ritz values below it, not all converged)",
-                        wanted.len()
+                         ({n_wanted} Ritz values below it, not all converged)"
                     ),
                 ));
             }
@@ -309,4 +408,41 @@ where
         steps,
         solves,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{tridiagonal_eigen, tridiagonal_last_row};
+
+    /// The QL iteration's eigenvalues and last eigenvector components against faer's dense
+    /// self-adjoint eigen solver, on a 200 × 200 tridiagonal with a cluster of close
+    /// diagonal entries: values to 1e-12 of the largest, |last components| to 1e-9.
+    #[test]
+    fn ql_last_row_matches_the_dense_solver() {
+        let n = 200;
+        let alpha: Vec<f64> = (0..n)
+            .map(|i| {
+                if i % 7 == 0 {
+                    1.0
+                } else {
+                    (i as f64 * 0.37).sin()
+                }
+            })
+            .collect();
+        let beta: Vec<f64> = (0..n).map(|i| 0.5 + 0.4 * (i as f64 * 1.3).cos()).collect();
+        let (d, z) = tridiagonal_last_row(&alpha, &beta[..n - 1]).expect("QL");
+        let (theta, s) = tridiagonal_eigen(&alpha, &beta, n).expect("dense");
+        let mut idx: Vec<usize> = (0..n).collect();
+        idx.sort_by(|&a, &b| d[a].total_cmp(&d[b]));
+        let scale = theta.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
+        for (k, &i) in idx.iter().enumerate() {
+            assert!((d[i] - theta[k]).abs() <= 1e-12 * scale, "value {k}");
+            assert!(
+                (z[i].abs() - s[(n - 1, k)].abs()).abs() <= 1e-9,
+                "last component {k}: {} vs {}",
+                z[i],
+                s[(n - 1, k)]
+            );
+        }
+    }
 }
