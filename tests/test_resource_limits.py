@@ -280,3 +280,47 @@ def test_pantographs_closer_than_the_minimum_spacing_are_refused() -> None:
         overrides={"x_start": 50.0, "x_end": 52.0, "trailing": [{"distance": 1.0}]},
     )
     assert np.isfinite(r["contact_force_2"]).all()
+
+
+_CTRL_C_MODAL = """
+import json, time
+import pantors
+print("ready", flush=True)
+try:
+    pantors.run_case(300.0, "none", scenario="en50318",
+                     overrides={"solver.modal": True, "solver.modal_max_frequency": 300.0})
+    print(json.dumps({"outcome": "finished"}), flush=True)
+except KeyboardInterrupt:
+    print(json.dumps({"outcome": "KeyboardInterrupt", "caught": time.monotonic()}), flush=True)
+except BaseException as exc:
+    print(json.dumps({"outcome": type(exc).__name__, "message": str(exc)}), flush=True)
+"""
+
+
+def test_ctrl_c_stops_the_modal_eigen_solution_within_half_a_second() -> None:
+    """SIGINT during the modal model's eigen solution (EN 50318 with the modes up to 300 Hz:
+    thousands of Lanczos steps, minutes of work) raises KeyboardInterrupt within 0.5 s.
+    Reference: the same bound as the time loop's (the Lanczos loop polls once per step, a
+    few ms)."""
+    env = dict(os.environ, PYTHONPATH=str(_PYTHON))
+    proc = subprocess.Popen(
+        [sys.executable, "-c", _CTRL_C_MODAL],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
+    try:
+        assert proc.stdout is not None
+        assert proc.stdout.readline().strip() == "ready"
+        time.sleep(4.0)  # past the static solve, into the Lanczos steps
+        sent = time.monotonic()
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    report = json.loads(out.strip().splitlines()[-1])
+    assert report["outcome"] == "KeyboardInterrupt", (report, err[-2000:])
+    latency = report["caught"] - sent
+    assert 0.0 <= latency < 0.5, latency

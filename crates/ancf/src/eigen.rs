@@ -202,21 +202,25 @@ fn tridiagonal_eigen(alpha: &[f64], beta: &[f64], k: usize) -> Result<(Vec<f64>,
 
 /// The eigenpairs of `K·φ = λ·M·φ` with `λ ≤ settings.max_value` (see the module docs).
 ///
-/// `mass(x, y)` writes `y = M·x`; `solve(b)` overwrites `b` with `(K − σM)⁻¹·b`.
+/// `mass(x, y)` writes `y = M·x`; `solve(b)` overwrites `b` with `(K − σM)⁻¹·b`; `stop()` is
+/// polled once per Lanczos step, and `Ok(None)` is returned when it answers `true` (an
+/// interruption, Ctrl-C).
 ///
 /// # Errors
 /// Invalid settings; a failed solve; the basis does not fit in memory
 /// ([`AncfError::OutOfMemory`]); not every wanted eigenvalue converged within `max_steps`
 /// ([`AncfError::InvalidParameter`] naming the cut, with the count reached).
-pub fn lowest_modes<FM, FS>(
+pub fn lowest_modes<FM, FS, FP>(
     n: usize,
     mut mass: FM,
     mut solve: FS,
+    mut stop: FP,
     settings: EigenSettings,
-) -> Result<Modes>
+) -> Result<Option<Modes>>
 where
     FM: FnMut(&[f64], &mut [f64]),
     FS: FnMut(&mut [f64]) -> Result<()>,
+    FP: FnMut() -> bool,
 {
     let EigenSettings {
         shift,
@@ -225,7 +229,7 @@ where
         tolerance,
     } = settings;
     if n == 0 {
-        return Ok(Modes::default());
+        return Ok(Some(Modes::default()));
     }
     if !(shift.is_finite() && max_value.is_finite() && max_value > shift) {
         return Err(AncfError::invalid(
@@ -270,6 +274,9 @@ where
     let mut result: Option<(Vec<f64>, faer::Mat<f64>, Vec<usize>)> = None;
     let mut steps = 0;
     for j in 0..max_steps {
+        if stop() {
+            return Ok(None);
+        }
         // w = A q_j, with M q_j kept for the coefficients.
         let qj_range = j * n..(j + 1) * n;
         mass(&q[qj_range.clone()], &mut mw);
@@ -401,13 +408,13 @@ where
         1.0,
         Par::Seq,
     );
-    Ok(Modes {
+    Ok(Some(Modes {
         n,
         values,
         vectors,
         steps,
         solves,
-    })
+    }))
 }
 
 #[cfg(test)]

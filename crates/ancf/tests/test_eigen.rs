@@ -47,6 +47,7 @@ fn discrete_string_spectrum() {
             thomas(n, a, m, shift, b);
             Ok(())
         },
+        || false,
         EigenSettings {
             shift,
             max_value: cut,
@@ -54,7 +55,8 @@ fn discrete_string_spectrum() {
             tolerance: 1e-12,
         },
     )
-    .expect("eigen solution");
+    .expect("eigen solution")
+    .expect("not interrupted");
     assert_eq!(modes.len(), 60, "count below the cut");
     for (k, &lam) in modes.values().iter().enumerate() {
         let e = exact(k + 1);
@@ -96,6 +98,7 @@ fn too_few_steps_is_an_error() {
             thomas(n, 1.0, 1.0, -1e-3, b);
             Ok(())
         },
+        || false,
         EigenSettings {
             shift: -1e-3,
             max_value: 3.9,
@@ -105,4 +108,32 @@ fn too_few_steps_is_an_error() {
     )
     .expect_err("20 steps cannot give ~190 modes");
     assert!(err.to_string().contains("max_value"), "{err}");
+}
+
+/// A stop request is answered within one Lanczos step with `Ok(None)`.
+#[test]
+fn a_stop_request_ends_the_solution() {
+    let n = 300;
+    let mut polls = 0;
+    let out = lowest_modes(
+        n,
+        |x, y| y.copy_from_slice(x),
+        |b| {
+            thomas(n, 1.0, 1.0, -1e-3, b);
+            Ok(())
+        },
+        || {
+            polls += 1;
+            polls > 5
+        },
+        EigenSettings {
+            shift: -1e-3,
+            max_value: 3.9,
+            max_steps: n,
+            tolerance: 1e-12,
+        },
+    )
+    .expect("no error");
+    assert!(out.is_none());
+    assert_eq!(polls, 6);
 }

@@ -348,6 +348,7 @@ impl Simulation {
                 config.solver.modal_max_frequency,
                 &probes,
                 &holder_links,
+                &mut || interrupt.poll(),
             )?;
             l.set_max_passes(config.solver.max_active_set_passes);
             Stepper::Modal(Box::new(l))

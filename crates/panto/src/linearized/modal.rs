@@ -240,10 +240,12 @@ impl ModalStepper {
     /// Builds the modal model about the static state `q_s`: the linear model's matrices,
     /// the modes up to `max_frequency` (Hz), the pantograph block, the links' modal
     /// gradients, and the probes (`probe_dofs`: coordinates whose value is recorded;
-    /// `probe_links`: links whose force is recorded, by model index).
+    /// `probe_links`: links whose force is recorded, by model index). `stop` is polled
+    /// during the eigen solution.
     ///
     /// # Errors
-    /// No flexible wire; `K − σM` not positive definite; the eigen solution failed.
+    /// No flexible wire; `K − σM` not positive definite; the eigen solution failed;
+    /// [`PantoError::Interrupted`] when `stop` asked for it.
     pub fn new(
         system: &CoupledSystem,
         q_s: &[f64],
@@ -251,6 +253,7 @@ impl ModalStepper {
         max_frequency: f64,
         probe_dofs: &[usize],
         probe_links: &[usize],
+        stop: &mut dyn FnMut() -> bool,
     ) -> Result<Self, PantoError> {
         settings.validate()?;
         let n = system.n_dofs();
@@ -345,6 +348,7 @@ impl ModalStepper {
                     Err(ancf::AncfError::internal("non-finite modal solve"))
                 }
             },
+            &mut *stop,
             EigenSettings {
                 shift,
                 max_value: omega_max * omega_max,
@@ -357,7 +361,8 @@ impl ModalStepper {
                 value, expected, ..
             } => PantoError::invalid("solver.modal_max_frequency", &value, &expected),
             other => PantoError::from(other),
-        })?;
+        })?
+        .ok_or(PantoError::Interrupted { steps: 0 })?;
         let eigen_seconds = started.elapsed().as_secs_f64();
         let m = modes.len();
         let mut phi = vec![0.0; nw * m];
