@@ -113,3 +113,42 @@ fn rigid_profile_is_refused() {
     };
     assert!(err.to_string().contains("solver.modal"), "{err}");
 }
+
+/// The EN 50318 catenary shortened to 3 spans with 1 m elements (1546 unknowns), the
+/// contact point from 20 to 150 m at 300 km/h, droppers slack-able: with the modes up to
+/// 320 Hz the modal model follows the linearized mode, slack droppers included. Tolerance
+/// 1e-3 of the peak contact force and of the largest dropper force (observed: below 1e-4 N
+/// for both); the run must have slack droppers (a dropper force of 0), so that their
+/// correction and its residual flexibility are exercised.
+#[test]
+fn catenary_with_slack_droppers_follows_the_linearized_mode() {
+    let mut cfg = CaseConfig::preset("en50318").expect("preset");
+    cfg.speed_kmh = 300.0;
+    cfg.x_start = 20.0;
+    cfg.x_end = Some(150.0);
+    if let WireConfig::Catenary(c) = &mut cfg.wire {
+        c.n_spans = 3;
+        c.element_length = 1.0;
+    }
+    cfg.solver.linearized = true;
+    let lin = run_case(&cfg).expect("linearized run");
+    let mut mc = cfg.clone();
+    mc.solver.linearized = false;
+    mc.solver.modal = true;
+    mc.solver.modal_max_frequency = 320.0;
+    let modal = run_case(&mc).expect("modal run");
+    let f_l = &lin.first.contact_force;
+    let peak = f_l.iter().copied().fold(0.0, f64::max);
+    let d = max_diff(f_l, &modal.first.contact_force);
+    assert!(d <= 1e-3 * peak, "max |ΔF| = {d:e} N of {peak} N");
+    let dmax = lin.holder_force.iter().copied().fold(0.0, f64::max);
+    let dh = max_diff(&lin.holder_force, &modal.holder_force);
+    assert!(
+        dh <= 1e-3 * dmax,
+        "dropper force differs by {dh:e} N of {dmax} N"
+    );
+    assert!(
+        lin.holder_force.contains(&0.0),
+        "no dropper went slack: the case does not test the slack correction"
+    );
+}
