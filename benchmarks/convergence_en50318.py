@@ -35,6 +35,8 @@ GRID: list[tuple[float, float]] = [
     (2e-4, 1.0),
     (2e-4, 0.25),
     (1e-4, 0.25),
+    (3e-4, 0.25),
+    (4e-4, 0.25),
 ]
 FIGURES = ("std", "max", "min", "uplift")
 
