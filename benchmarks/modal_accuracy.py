@@ -1,6 +1,7 @@
 """The modal model (``solver.modal``) against the linearized and nonlinear modes.
 
     python benchmarks/modal_accuracy.py [--scenario en50318|paper2013] [--cuts 20 40]
+        [--element-length 0.5]
 
 Runs the scenario at 300 km/h in the nonlinear mode, the linearized mode and the modal
 model at each cut (Hz), one run at a time, and prints the wall time with the figures: for
@@ -47,16 +48,21 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--scenario", default="en50318", choices=["en50318", "paper2013"])
     parser.add_argument("--cuts", type=float, nargs="+", default=[20.0, 40.0], help="Hz")
+    parser.add_argument("--element-length", type=float, help="m (default: the preset's)")
     args = parser.parse_args()
     warnings.simplefilter("ignore")
     rows: list[tuple[str, dict[str, Any]]] = [
         ("nonlinear", {}),
         ("linearized", {"solver.linearized": True}),
     ]
+    if args.element_length is not None:
+        for _, overrides in rows:
+            overrides["wire.element_length"] = args.element_length
     for cut in args.cuts:
-        rows.append(
-            (f"modal, {cut:g} Hz", {"solver.modal": True, "solver.modal_max_frequency": cut})
-        )
+        modal: dict[str, Any] = {"solver.modal": True, "solver.modal_max_frequency": cut}
+        if args.element_length is not None:
+            modal["wire.element_length"] = args.element_length
+        rows.append((f"modal, {cut:g} Hz", modal))
     ref = None
     for name, overrides in rows:
         wall, figures, modes = run(args.scenario, overrides)

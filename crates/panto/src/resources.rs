@@ -233,10 +233,10 @@ impl ResourceEstimate {
         }
         if config.solver.modal {
             // The modal stepper: CSR copies and the band LDLᵀ of K − σM as above, the
-            // Lanczos basis at its step limit (min(n, 6000) vectors), the modes by rows
-            // (at most as many), and the residual-flexibility columns of the links and the
-            // probes (one n-vector each).
-            let basis = n * n.min(6000.0);
+            // Lanczos basis at its step limit (min(n, MAX_LANCZOS_STEPS) vectors), the modes
+            // by rows (at most as many), and the residual-flexibility columns of the links
+            // and the probes (one n-vector each).
+            let basis = n * n.min(crate::linearized::modal::MAX_LANCZOS_STEPS as f64);
             let columns = n * (2.0 * mesh.wire_links + mesh.supports + mesh.holders);
             matrices += 48.0 * nnz + lu_band + 8.0 * (2.0 * basis + columns);
         }

@@ -35,6 +35,10 @@ use ancf::{AlphaStep, DynamicSettings, DynamicSystem};
 
 const NONE: usize = usize::MAX;
 
+/// Largest number of Lanczos steps (the basis holds one wire-sized vector per step; about
+/// 2400 modes of a 10-span catenary, up to about 60 Hz).
+pub const MAX_LANCZOS_STEPS: usize = 4000;
+
 fn model_err(msg: &str) -> PantoError {
     PantoError::internal(format!("modal model: {msg}"))
 }
@@ -352,7 +356,7 @@ impl ModalStepper {
             EigenSettings {
                 shift,
                 max_value: omega_max * omega_max,
-                max_steps: nw.min(6000),
+                max_steps: nw.min(MAX_LANCZOS_STEPS),
                 tolerance: 1e-10,
             },
         )
