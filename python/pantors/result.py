@@ -150,7 +150,9 @@ class CaseResult:
         of what the solver accepted without meeting its test or did by a fallback:
         ``retried_steps`` (of them ``substepped_steps``), ``unsettled_steps``,
         ``band_fallbacks``, ``static_stagnations`` (each of the last three also raises a
-        :class:`~pantors.errors.SolverWarning` subclass)."""
+        :class:`~pantors.errors.SolverWarning` subclass). With ``solver.modal``: ``modes``
+        (the wire's modes kept) and ``lanczos_steps`` (of their eigen solution); both are 0
+        otherwise."""
         return self.metadata.get("stats", {})
 
     @property
