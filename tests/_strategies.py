@@ -165,4 +165,13 @@ def short_run(draw: st.DrawFn) -> dict[str, Any]:
         room = (span - cfg["x_start"]) / (speed / 3.6)
         cfg["duration"] = max(min(cfg["duration"], 0.999 * room), dt)
     cfg["speed_kmh"] = speed
+    if draw(st.integers(0, 3)) == 0:
+        # The modal model (solver.modal), its cut mostly in range, sometimes hostile.
+        cfg["solver.modal"] = True
+        cfg["solver.modal_max_frequency"] = draw(
+            st.one_of(
+                st.floats(1.0, 2000.0),
+                st.sampled_from([1e-3, 0.0, -5.0, 5000.0, float("nan"), float("inf")]),
+            )
+        )
     return cfg
