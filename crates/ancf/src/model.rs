@@ -453,6 +453,43 @@ impl Model {
         self.wires.get(wire).map(|w| w.node_x.as_slice())
     }
 
+    /// The coordinates ordered by the reference x of their nodes (`order[new] = old`):
+    /// the nodes of all wires sorted by x, wires in index order at equal x, each node's four
+    /// coordinates together. An ordering candidate for the band solvers: wires whose nodes
+    /// share their x (a catenary's messenger and contact wire, joined by droppers) are
+    /// interleaved node by node, which bounds the half-bandwidth by the coordinates of the
+    /// widest coupling along x (15 for a dropper between two elements), whatever the
+    /// graph's level structure (reverse Cuthill–McKee gives 18 to 19 on the EN 50318
+    /// catenary because the stub of one wire before its first dropper folds back into the
+    /// levels of the other).
+    pub fn dofs_by_position(&self) -> Vec<usize> {
+        let mut nodes: Vec<(f64, usize, usize)> = self
+            .wires
+            .iter()
+            .enumerate()
+            .flat_map(|(w, wire)| {
+                wire.node_x
+                    .iter()
+                    .enumerate()
+                    .map(move |(k, &x)| (x, w, wire.offset + 4 * k))
+            })
+            .collect();
+        nodes.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let mut order = Vec::with_capacity(self.n_dofs);
+        let mut seen = vec![false; self.n_dofs];
+        for &(_, _, first) in &nodes {
+            let last = (first + 4).min(self.n_dofs);
+            for (dof, s) in seen.iter_mut().enumerate().take(last).skip(first) {
+                if !*s {
+                    *s = true;
+                    order.push(dof);
+                }
+            }
+        }
+        order.extend((0..self.n_dofs).filter(|&d| !seen[d]));
+        order
+    }
+
     /// Index of the first coordinate of a wire.
     pub fn wire_offset(&self, wire: usize) -> Option<usize> {
         self.wires.get(wire).map(|w| w.offset)

@@ -4,6 +4,7 @@
 //! `cargo test --release -p ancf --test integration <module>::`.
 
 mod common;
+mod test_band_ordering;
 mod test_catenary;
 mod test_eigen;
 mod test_element;

@@ -49,21 +49,42 @@ impl BandLdl {
     /// Factorizes the symmetric matrix given as CSR (`row_ptr`, `col_idx`, `vals`), or
     /// returns `None` if it is not symmetric, not positive definite, or too wide a band.
     pub fn new(n: usize, row_ptr: &[usize], col_idx: &[usize], vals: &[f64]) -> Option<Self> {
+        Self::with_candidate(n, row_ptr, col_idx, vals, None)
+    }
+
+    /// [`BandLdl::new`] with a caller's ordering candidate (`candidate[new] = old`, for
+    /// example the coordinates by position along the line, `ancf::Model::dofs_by_position`).
+    /// The narrowest of the natural order, reverse Cuthill–McKee and the candidate is kept
+    /// (at equal width the earlier of the three); a candidate that is not a permutation of
+    /// `0..n` is ignored.
+    pub fn with_candidate(
+        n: usize,
+        row_ptr: &[usize],
+        col_idx: &[usize],
+        vals: &[f64],
+        candidate: Option<&[usize]>,
+    ) -> Option<Self> {
         let natural_bw = bandwidth(n, row_ptr, col_idx, None);
         // The ordering of both band solvers (reverse Cuthill–McKee with George–Liu start
         // vertices, kept only when it narrows the band); a diagonal entry is a self-loop,
         // which it skips.
         let p = reverse_cuthill_mckee(row_ptr, col_idx);
-        let mut ip = vec![0usize; n];
-        for (new, &old) in p.iter().enumerate() {
-            ip[old] = new;
-        }
+        let ip = inverse_permutation(&p, n)?;
         let rcm_bw = bandwidth(n, row_ptr, col_idx, Some(&ip));
-        let (perm, iperm, bw) = if prefer_rcm((natural_bw, natural_bw), (rcm_bw, rcm_bw)) {
-            (Some(p), Some(ip), rcm_bw)
-        } else {
-            (None, None, natural_bw)
-        };
+        let (mut perm, mut iperm, mut bw) =
+            if prefer_rcm((natural_bw, natural_bw), (rcm_bw, rcm_bw)) {
+                (Some(p), Some(ip), rcm_bw)
+            } else {
+                (None, None, natural_bw)
+            };
+        if let Some(c) = candidate {
+            if let Some(ic) = inverse_permutation(c, n) {
+                let c_bw = bandwidth(n, row_ptr, col_idx, Some(&ic));
+                if c_bw < bw {
+                    (perm, iperm, bw) = (Some(c.to_vec()), Some(ic), c_bw);
+                }
+            }
+        }
         if bw > MAX_BW {
             return None;
         }
@@ -341,6 +362,21 @@ impl BandLdl {
             None => b.copy_from_slice(&z[bw..bw + n]),
         }
     }
+}
+
+/// `inv[order[new]] = new`, or `None` if `order` is not a permutation of `0..n`.
+pub(crate) fn inverse_permutation(order: &[usize], n: usize) -> Option<Vec<usize>> {
+    if order.len() != n {
+        return None;
+    }
+    let mut inv = vec![usize::MAX; n];
+    for (new, &old) in order.iter().enumerate() {
+        if old >= n || inv[old] != usize::MAX {
+            return None;
+        }
+        inv[old] = new;
+    }
+    Some(inv)
 }
 
 /// Half-bandwidth of a CSR pattern under an ordering (`iperm[old] = new`): the larger of

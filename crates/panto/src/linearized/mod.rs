@@ -371,27 +371,29 @@ impl LinearStepper {
                 next[r] += 1;
             }
         }
-        let (factor, diag) = match BandLdl::new(n, &row_ptr, &col_idx, &s0_csr) {
-            Some(band) => {
-                let diag = DiagPair::new(n, &row_ptr, &col_idx, &mc, band.perm());
-                (Factor::Band(band), Some(diag))
-            }
-            None => {
-                let s0_entries: Vec<(usize, usize)> =
-                    entries.iter().map(|&(r, c, _)| (r, c)).collect();
-                let s0_pattern = SparsityPattern::from_entries(n, &s0_entries)?;
-                let mut s0 = vec![0.0; s0_pattern.nnz()];
-                for &(r, c, k) in &entries {
-                    let pos = s0_pattern
-                        .find(r, c)
-                        .ok_or_else(|| model_err("S0 pattern lacks an entry"))?;
-                    s0[pos] += s0_of(r, c, k);
+        let candidate = ordering_candidate(system);
+        let (factor, diag) =
+            match BandLdl::with_candidate(n, &row_ptr, &col_idx, &s0_csr, candidate.as_deref()) {
+                Some(band) => {
+                    let diag = DiagPair::new(n, &row_ptr, &col_idx, &mc, band.perm());
+                    (Factor::Band(band), Some(diag))
                 }
-                let mut lu = SparseLu::new(&s0_pattern)?;
-                lu.factorize(&s0)?;
-                (Factor::Sparse(Box::new(lu)), None)
-            }
-        };
+                None => {
+                    let s0_entries: Vec<(usize, usize)> =
+                        entries.iter().map(|&(r, c, _)| (r, c)).collect();
+                    let s0_pattern = SparsityPattern::from_entries(n, &s0_entries)?;
+                    let mut s0 = vec![0.0; s0_pattern.nnz()];
+                    for &(r, c, k) in &entries {
+                        let pos = s0_pattern
+                            .find(r, c)
+                            .ok_or_else(|| model_err("S0 pattern lacks an entry"))?;
+                        s0[pos] += s0_of(r, c, k);
+                    }
+                    let mut lu = SparseLu::new(&s0_pattern)?;
+                    lu.factorize(&s0)?;
+                    (Factor::Sparse(Box::new(lu)), None)
+                }
+            };
 
         let n_contact_nodes = system.n_contact_nodes();
         let contact_offset = system.contact_offset();
@@ -857,4 +859,14 @@ pub(super) fn initial_pantograph_accelerations(
         .zip(&p.masses)
         .map(|(ri, &m)| if m > 0.0 { Some(-ri / m) } else { None })
         .collect()
+}
+
+/// The band solvers' ordering candidate for the coupled system's coordinates: the wire's
+/// by position along the line ([`ancf::Model::dofs_by_position`], messenger and contact
+/// wire interleaved node by node), then the pantographs'. `None` without a flexible wire.
+pub(crate) fn ordering_candidate(system: &CoupledSystem) -> Option<Vec<usize>> {
+    let model = system.model()?;
+    let mut order = model.dofs_by_position();
+    order.extend(model.n_dofs()..system.n_dofs());
+    Some(order)
 }

@@ -323,13 +323,21 @@ impl ModalStepper {
             }
             w_ptr[i + 1] = w_col.len();
         }
-        let mut ldl = BandLdl::new(nw, &w_ptr, &w_col, &w_s).ok_or_else(|| {
-            PantoError::numerical(
-                "modal model",
-                "the wire's K − σM is not symmetric positive definite (or its band is too \
+        // The wire's free coordinates in the order of the coupled system's candidate.
+        let candidate: Option<Vec<usize>> = super::ordering_candidate(system).map(|order| {
+            order
+                .into_iter()
+                .filter_map(|i| coord.get(i).copied().filter(|&c| c != NONE))
+                .collect()
+        });
+        let mut ldl = BandLdl::with_candidate(nw, &w_ptr, &w_col, &w_s, candidate.as_deref())
+            .ok_or_else(|| {
+                PantoError::numerical(
+                    "modal model",
+                    "the wire's K − σM is not symmetric positive definite (or its band is too \
                  wide); use the linearized mode",
-            )
-        })?;
+                )
+            })?;
         let csr_mul = |vals: &[f64], x: &[f64], y: &mut [f64]| {
             for i in 0..nw {
                 let mut s = 0.0;
