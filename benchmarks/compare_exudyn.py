@@ -27,8 +27,13 @@ How the case is built in Exudyn (items of Exudyn's Python interface)
   damping as ``physicsAxialDamping = D*A`` and ``physicsBendingDamping = D*I``; gravity as
   ``LoadMassProportional`` on every element.
 * **Holders**: ``ObjectConnectorCoordinateSpringDamper`` between ground and the node's z,
-  k = 5 kN/m, c = 0, with the offset that gives the preload (the weight of 5 m of wire)
-  at z = 0, exactly the linear vertical link of pantors.
+  k = 5 kN/m, c = 0, with the offset that gives the preload at z = 0, exactly the linear
+  vertical link of pantors. The preloads are pantors' (``ancf::presets``): the reactions of
+  rigid holders with the wire at its design height. A first Exudyn model, the wire alone
+  held at z = 0 by an ``ObjectConnectorCoordinate`` at every holder and support, is solved
+  statically under gravity and the connectors' forces are the preloads (about 62-63 N
+  next to a support, 82.3-82.6 N elsewhere; they agree with pantors' holder forces at t = 0
+  to 1e-3 N). The static wire therefore sits at z = 0 at every holder in both.
 * **Pantograph**: three ``ObjectMass1D`` on ``Node1D`` (vertical displacements), joined by
   ``ObjectConnectorCoordinateSpringDamper`` (k1, c1 and k2, c2); the frame on k3, c3 to
   ground and the static uplift 54 N as a ``LoadCoordinate``.
@@ -48,19 +53,34 @@ How the case is built in Exudyn (items of Exudyn's Python interface)
 * **Solver**: ``exu.SolveDynamic`` with the implicit generalized-alpha solver,
   the same spectral radius as pantors (rho_inf = 0.8), the same dt, relative tolerance
   1e-8, Exudyn's (default) modified Newton, sparse LU (``EigenSparse``), one thread.
-* **Start**: both start from the static equilibrium with the pantograph pressing at
-  x_start (pantors' own procedure: its frame spring is referred to the mean static frame
-  height along the run, so its contact force at t = 0 is a little above 54 N). Exudyn
-  solves its statics with the frame spring left out and the frame pushed with pantors'
-  contact force at t = 0, then refers its frame spring so that, with the 54 N uplift, the
-  same force acts at t = 0: the same initial state up to the two wire models.
+* **Start**: both start at rest from the static equilibrium with the pantograph pressing
+  at x_start (pantors' own procedure: its frame spring is referred to the mean static frame
+  height along the run, so its static contact force at x_start differs from 54 N; that
+  static solve has a zero contact rate). Exudyn solves its statics with the frame spring
+  left out and the frame pushed with pantors' *static* contact force at t = 0, the spring
+  part k_c*(y_strip - z_wire) of its state at t = 0 (56.4 N at x = 0), then refers its
+  frame spring so that, with the 54 N uplift, the same force acts at t = 0: the same
+  initial state up to the two wire models. The contact point starts moving at the train
+  speed with the vertical velocity V*dz/dx of the static wire (the sliding joint's
+  velocity constraint), so the contact rate at t = 0 has the convective part c_c*V*dz/dx
+  in both; the f(0) printed by both (64.9 N at x = 0) includes it. (pantors' recorded
+  f(0) is not a static force: using it as the static force, as this script did until the
+  static solves got a zero contact rate, lifted Exudyn's frame reference by 15 mm.)
 
 What differs (Exudyn-only, could not be matched exactly)
 --------------------------------------------------------
+* **Rayleigh damping** of the wire (``wire.rayleigh_alpha``, ``wire.rayleigh_beta``) is 0
+  in the preset and not built in Exudyn; the script stops if the preset sets it. (In
+  Exudyn the mass-proportional part could be a damper to ground per node; the
+  stiffness-proportional part with pantors' static tangent K is not Kelvin-Voigt damping
+  of the element and has no ``ANCFCable2D`` parameter.)
 * **Air drag** (0.5 rho_f C_D d |zdot| zdot per length) has no built-in in Exudyn without
   a Python user function called per element and evaluation; it is switched off in *both*
   (``wire.drag_coefficient = 0`` in pantors). It is ~1e-4 N/m at the wire's speeds.
-* **Body vibration** is off in both (``body_vibration.kind = "none"``).
+* **Body vibration** (the preset's default is the PSD roof motion) is off in both
+  (``body_vibration.kind = "none"``): the comparison is of the wire, contact and
+  pantograph models; the roof motion is an input that Exudyn would need as a Python
+  offset user function replaying pantors' signal.
 * **Tension clipping**: pantors zeroes the contact force when k_c*delta + c_c*ddelta/dt
   < 0 while delta > 0 (no tension); Exudyn's ``ObjectContactCoordinate`` applies
   k_c*delta + c_c*ddelta/dt whenever the gap is closed. The figures count a sample as
@@ -208,6 +228,7 @@ class Figures:
     loss_ratio: float
     samples: int
     initial_force: float
+    static_force_at_start: float | None = None
 
 
 def statistics(force: FloatArray) -> dict[str, float]:
@@ -249,19 +270,45 @@ def run_pantors(case: Case) -> tuple[Figures, FloatArray, FloatArray, FloatArray
     # Check that the preset still has the values the Exudyn model copies.
     cfg = pantors.build_config(case.speed_kmh, "none", overrides=overrides)
     wire, panto, contact = cfg["wire"], cfg["pantograph"], cfg["contact"]
-    expected = {
-        "wire.tension": (wire["tension"], case.tension),
-        "wire.diameter": (wire["diameter"], case.diameter),
-        "wire.holder_stiffness": (wire["holder_stiffness"], case.holder_stiffness),
-        "pantograph.static_force": (panto["static_force"], case.static_force),
-        "contact.stiffness": (contact["stiffness"], case.contact_stiffness),
-        "contact.damping": (contact["damping"], case.contact_damping),
+    expected: dict[str, tuple[Any, Any]] = {
+        f"wire.{k}": (wire[k], getattr(case, k))
+        for k in (
+            "span_length",
+            "n_spans",
+            "holders_per_span",
+            "diameter",
+            "youngs_modulus",
+            "density",
+            "damping_parameter",
+            "gravity",
+            "tension",
+            "holder_stiffness",
+            "holder_damping",
+        )
     }
+    expected.update(
+        {
+            # Not built in the Exudyn model: they must be off.
+            "wire.holder_slack": (wire["holder_slack"], False),
+            "wire.rayleigh_alpha": (wire["rayleigh_alpha"], 0.0),
+            "wire.rayleigh_beta": (wire["rayleigh_beta"], 0.0),
+            "pantograph.aero_coefficient": (panto["aero_coefficient"], 0.0),
+            "pantograph.static_force": (panto["static_force"], case.static_force),
+            "pantograph.masses": (tuple(panto["masses"]), case.masses),
+            "pantograph.stiffnesses": (tuple(panto["stiffnesses"]), case.stiffnesses),
+            "pantograph.dampings": (tuple(panto["dampings"]), case.dampings),
+            "contact.stiffness": (contact["stiffness"], case.contact_stiffness),
+            "contact.damping": (contact["damping"], case.contact_damping),
+            "control.kind": (cfg["control"]["kind"], "none"),
+            "trailing": (len(cfg.get("trailing") or []), 0),
+        }
+    )
+    irregular = {k: v for k, v in wire.get("irregularity", {}).items() if k != "seed" and v}
+    if irregular:
+        expected["wire.irregularity"] = (irregular, {})
     for name, (got, want) in expected.items():
         if got != want:
             raise SystemExit(f"paper2013 changed: {name} = {got}, the benchmark expects {want}")
-    if tuple(panto["masses"]) != case.masses or tuple(panto["stiffnesses"]) != case.stiffnesses:
-        raise SystemExit("paper2013 changed: the pantograph differs from Table 2")
 
     t0 = time.perf_counter()
     c0 = time.process_time()
@@ -287,7 +334,13 @@ def run_pantors(case: Case) -> tuple[Figures, FloatArray, FloatArray, FloatArray
         initial_force=float(f[0]),
         **stats,
     )
-    return fig, t, f, np.asarray(result.channels["wire_height_at_contact"])
+    z = np.asarray(result.channels["wire_height_at_contact"])
+    # The static contact force at t = 0: the penalty spring alone. pantors' start state is an
+    # equilibrium at rest with a zero contact rate; the recorded f(0) also has the damper's
+    # convective part c_c*V*dz/dx of the moving contact point (not a static force).
+    strip = np.asarray(result.channels["strip_displacement"])
+    fig.static_force_at_start = case.contact_stiffness * float(strip[0] - z[0])
+    return fig, t, f, z
 
 
 # --------------------------------------------------------------------------------------
@@ -298,7 +351,11 @@ def run_pantors(case: Case) -> tuple[Figures, FloatArray, FloatArray, FloatArray
 class ExudynModel:
     """The seed case as an Exudyn multibody system (see the module docstring)."""
 
-    def __init__(self, case: Case, initial_force: float) -> None:
+    def __init__(
+        self, case: Case, start_force: float, holder_preloads: list[float] | None = None
+    ) -> None:
+        """The coupled model; without ``holder_preloads``, only the wire held rigidly at
+        every holder, solved statically, to give them (``self.holder_preloads``)."""
         import exudyn as exu
         from exudyn import itemInterface as ei
 
@@ -362,22 +419,46 @@ class ExudynModel:
         m_end = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=nodes[-1], coordinate=0))
         mbs.AddLoad(ei.LoadCoordinate(markerNumber=m_end, load=c.tension))
 
-        share = rho_a * c.gravity * c.span_length / max(c.holders_per_span, 1)
-        for xh in c.holders():
-            m = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=nodes[nearest(xh)], coordinate=1))
+        # Holders: preloaded with the reactions of rigid holders with the wire at its design
+        # height (pantors' substructuring, ancf::presets): the wire alone, held at z = 0 at
+        # every holder and support, is solved under gravity first; the holder reactions are
+        # the preloads. (A holder next to a support carries ~62.6 N, the others ~82.4 N.)
+        m_holders = [
+            mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=nodes[nearest(xh)], coordinate=1))
+            for xh in c.holders()
+        ]
+        if holder_preloads is None:
+            held = [
+                mbs.AddObject(ei.ObjectConnectorCoordinate(markerNumbers=[m_ground, m]))
+                for m in m_holders
+            ]
+            mbs.Assemble()
+            if not exu.SolveStatic(mbs, self.settings(dynamic=False)):
+                raise RuntimeError("Exudyn static solve of the held wire failed")
+            # The connector's force is its Lagrange multiplier, positive when the wire pulls
+            # the holder down (it carries weight).
+            holder_preloads = [
+                float(mbs.GetObjectOutput(o, exu.OutputVariableType.Force)) for o in held
+            ]
+            self.holder_preloads = holder_preloads
+            return
+        self.holder_preloads = holder_preloads
+        for m, r in zip(m_holders, holder_preloads, strict=True):
             mbs.AddObject(
                 ei.ObjectConnectorCoordinateSpringDamper(
                     markerNumbers=[m_ground, m],
                     stiffness=c.holder_stiffness,
                     damping=c.holder_damping,
-                    offset=share / c.holder_stiffness if c.holder_stiffness > 0 else 0.0,
+                    offset=r / c.holder_stiffness if c.holder_stiffness > 0 else 0.0,
                 )
             )
         self.wire_nodes = nodes
 
         # Contact point: a point sliding on the wire, its x driven at the train speed.
         k_el = max(0, min(len(self.elements) - 1, int(np.searchsorted(xs, c.x_start) - 1)))
-        s_start = (c.x_start - xs[k_el]) / (1.0 + strain0) + sum(self.element_lengths[:k_el])
+        xi_start = (c.x_start - xs[k_el]) / (1.0 + strain0)
+        s_start = xi_start + sum(self.element_lengths[:k_el])
+        self.k_el, self.xi_start = k_el, xi_start
         z_guess = 0.0
         self.n_point = mbs.AddNode(
             ei.NodePoint2D(referenceCoordinates=[c.x_start, z_guess], initialCoordinates=[0, 0])
@@ -443,7 +524,7 @@ class ExudynModel:
                 activeConnector=False,
             )
         )
-        self.l_uplift = mbs.AddLoad(ei.LoadCoordinate(markerNumber=markers[-1], load=initial_force))
+        self.l_uplift = mbs.AddLoad(ei.LoadCoordinate(markerNumber=markers[-1], load=start_force))
         n_gap = mbs.AddNode(
             ei.NodeGenericData(initialCoordinates=[-1e-3], numberOfDataCoordinates=1)
         )
@@ -455,10 +536,10 @@ class ExudynModel:
                 contactDamping=c.contact_damping,
             )
         )
-        self.initial_force = initial_force
+        self.start_force = start_force
         mbs.Assemble()
         # A starting guess for statics: pantograph seated on the straight wire.
-        f0 = initial_force
+        f0 = start_force
         y = f0 / c.contact_stiffness
         guess = [y]
         for k in c.stiffnesses[:-1]:
@@ -523,15 +604,30 @@ class ExudynModel:
         """Frame spring on, referred so that with the 54 N uplift f(0) is unchanged."""
         mbs, c = self.mbs, self.case
         y_frame = self.coordinate(self.panto_nodes[-1])
-        offset = y_frame - (c.static_force - self.initial_force) / c.stiffnesses[-1]
+        offset = y_frame - (c.static_force - self.start_force) / c.stiffnesses[-1]
         mbs.SetObjectParameter(self.o_frame, "offset", offset)
         mbs.SetObjectParameter(self.o_frame, "activeConnector", True)
         mbs.SetLoadParameter(self.l_uplift, "load", c.static_force)
         mbs.SetObjectParameter(self.o_hold, "activeConnector", False)
         mbs.SetObjectParameter(self.o_drive, "activeConnector", True)
-        # Start with the contact point moving at the train speed.
-        self.start["ode2_t"][mbs.GetNodeODE2Index(self.n_point)] = c.speed
+        # Start with the contact point moving at the train speed along the wire at rest: its
+        # vertical velocity is V*dz/dx (the sliding joint's velocity constraint), so that the
+        # contact rate at t = 0 has the convective part c_c*V*dz/dx as in pantors.
+        i_point = mbs.GetNodeODE2Index(self.n_point)
+        self.start["ode2_t"][i_point] = c.speed
+        self.start["ode2_t"][i_point + 1] = c.speed * self.wire_slope_at_start()
         self.set_initial()
+
+    def wire_slope_at_start(self) -> float:
+        """dz/dx of the static wire at x_start (central difference along the element)."""
+        e = self.elements[self.k_el]
+        length = self.element_lengths[self.k_el]
+        h = 1e-4 * length
+        a = min(max(self.xi_start - h, 0.0), length - 2 * h)
+        pos = self.exu.OutputVariableType.Position
+        p0 = np.asarray(self.mbs.GetObjectOutputBody(e, pos, localPosition=[a, 0.0, 0.0]))
+        p1 = np.asarray(self.mbs.GetObjectOutputBody(e, pos, localPosition=[a + 2 * h, 0, 0]))
+        return float((p1[1] - p0[1]) / (p1[0] - p0[0]))
 
     def coordinate(self, node: int, k: int = 0) -> float:
         q = self.mbs.systemData.GetODE2Coordinates()
@@ -612,10 +708,11 @@ class ExudynModel:
 
 
 def run_exudyn(
-    case: Case, initial_force: float
+    case: Case, start_force: float
 ) -> tuple[Figures, FloatArray, FloatArray, FloatArray]:
     t0 = time.perf_counter()
-    model = ExudynModel(case, initial_force)
+    preloads = ExudynModel(case, start_force).holder_preloads
+    model = ExudynModel(case, start_force, preloads)
     model.solve_static()
     model.switch_to_dynamics()
     setup = time.perf_counter() - t0
@@ -707,7 +804,7 @@ def main(argv: list[str] | None = None) -> int:
         import exudyn
 
         print(f"exudyn {exudyn.__version__}")
-        e_fig, e_t, e_f, e_z = run_exudyn(case, p_fig.initial_force)
+        e_fig, e_t, e_f, e_z = run_exudyn(case, p_fig.static_force_at_start)
         figs.append(e_fig)
         n = min(len(p_f), len(e_f))
         if len(p_t) != len(e_t) or not np.allclose(p_t[:n], e_t[:n], atol=1e-9):
