@@ -485,7 +485,7 @@ impl GeneralizedAlpha {
                 "pattern size and mass values do not match the system",
             ));
         }
-        let lu = SparseLu::new(pattern)?;
+        let lu = SparseLu::with_candidate(pattern, system.ordering_candidate().as_deref())?;
         let mass = MassOperator::new(pattern, system.mass_values());
         let filter = FixedDofFilter::new(pattern, system.fixed_dofs())?;
         let stats = SolverStats {

@@ -483,8 +483,19 @@ impl SparseLu {
     /// [`AncfError::OutOfMemory`] if faer's symbolic analysis or the scratch cannot be
     /// allocated; [`AncfError::SingularMatrix`] if the analysis fails otherwise.
     pub fn new(pattern: &SparsityPattern) -> Result<Self> {
+        Self::with_candidate(pattern, None)
+    }
+
+    /// [`new`](Self::new) with a caller's ordering candidate for the band analysis
+    /// ([`BandedLu::analyze_with`], for example [`DynamicSystem::ordering_candidate`]).
+    ///
+    /// [`DynamicSystem::ordering_candidate`]: crate::DynamicSystem::ordering_candidate
+    ///
+    /// # Errors
+    /// As [`new`](Self::new).
+    pub fn with_candidate(pattern: &SparsityPattern, candidate: Option<&[usize]>) -> Result<Self> {
         let mut lu = Self::without_analysis(pattern);
-        lu.band = BandedLu::analyze(pattern);
+        lu.band = BandedLu::analyze_with(pattern, candidate);
         if lu.band.is_none() {
             lu.faer = Some(FaerLu::new(&lu.a)?);
         }

@@ -191,7 +191,7 @@ impl Newton {
     fn new<S: DynamicSystem>(system: &S) -> Result<Self> {
         let n = system.n_dofs();
         let pattern = system.pattern();
-        let lu = SparseLu::new(pattern)?;
+        let lu = SparseLu::with_candidate(pattern, system.ordering_candidate().as_deref())?;
         Ok(Self {
             lu,
             filter: FixedDofFilter::new(pattern, system.fixed_dofs())?,

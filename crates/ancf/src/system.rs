@@ -25,6 +25,13 @@ pub trait DynamicSystem {
     fn n_dofs(&self) -> usize;
     /// The fixed sparsity pattern of the iteration matrix.
     fn pattern(&self) -> &SparsityPattern;
+    /// An ordering of the coordinates (`order[new] = old`) that the band solvers try next
+    /// to their own (reverse Cuthill–McKee) and keep when its band is narrower; `None` (the
+    /// default) for none. A model with geometry gives its coordinates by position along
+    /// the line ([`crate::Model::dofs_by_position`]).
+    fn ordering_candidate(&self) -> Option<Vec<usize>> {
+        None
+    }
     /// Values of the constant mass matrix on [`DynamicSystem::pattern`].
     fn mass_values(&self) -> &[f64];
     /// Indices of fixed coordinates (their increments are zero).

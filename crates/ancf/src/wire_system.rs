@@ -42,6 +42,9 @@ impl DynamicSystem for WireSystem {
     fn pattern(&self) -> &SparsityPattern {
         &self.pattern
     }
+    fn ordering_candidate(&self) -> Option<Vec<usize>> {
+        Some(self.model.dofs_by_position())
+    }
     fn mass_values(&self) -> &[f64] {
         &self.mass
     }

@@ -88,8 +88,7 @@ fn the_ldlt_keeps_the_narrower_candidate_and_solves_alike() {
     }
     let candidate = model.dofs_by_position();
     let rcm = BandLdl::new(n, cp, ri, &vals).expect("SPD band");
-    let mut by_x =
-        BandLdl::with_candidate(n, cp, ri, &vals, Some(&candidate)).expect("SPD band");
+    let mut by_x = BandLdl::with_candidate(n, cp, ri, &vals, Some(&candidate)).expect("SPD band");
     // 15 padded to a multiple of 8; reverse Cuthill–McKee is wider on this line.
     assert_eq!(by_x.bandwidth(), 16);
     assert!(rcm.bandwidth() > 16, "RCM {}", rcm.bandwidth());

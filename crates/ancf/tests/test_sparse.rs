@@ -514,7 +514,18 @@ const AGREEMENT_TOL: f64 = 1e-9;
 /// Factorizes and solves with the band path (asserting it is used) and with faer, and
 /// checks the residuals and the agreement.
 fn check_band_against_faer(pattern: &SparsityPattern, values: &[f64], b: &[f64], what: &str) {
-    let mut band = SparseLu::new(pattern).unwrap();
+    check_band_against_faer_with(pattern, None, values, b, what);
+}
+
+/// [`check_band_against_faer`] for the band LU analysed with an ordering candidate.
+fn check_band_against_faer_with(
+    pattern: &SparsityPattern,
+    candidate: Option<&[usize]>,
+    values: &[f64],
+    b: &[f64],
+    what: &str,
+) {
+    let mut band = SparseLu::with_candidate(pattern, candidate).unwrap();
     assert_eq!(band.kind(), LuKind::Banded, "{what}: band path not chosen");
     let x = sparse_solve(&mut band, values, b);
     assert_eq!(band.kind(), LuKind::Banded, "{what}: band path fell back");
@@ -746,6 +757,48 @@ fn catenary_with_arrow_uses_rcm_band_and_matches_faer() {
     assert!(info.lower.max(info.upper) < 40, "{info:?}");
     let b = random_rhs(pattern.n(), 6);
     check_band_against_faer(&pattern, &values, &b, "catenary + arrow");
+}
+
+/// The same catenary and arrow analysed with the coordinates by position along the line
+/// (`Model::dofs_by_position`, then the 3 arrow coordinates) as candidate. Counted by hand:
+/// in that order a dropper's block (two nodes of each wire) spans 16 consecutive
+/// coordinates, so both half-bandwidths are 15, narrower than RCM's (19 on this line);
+/// the candidate must be kept, the border taken out of it, and the solution must match
+/// faer (tolerances see [`RESIDUAL_TOL`]). A candidate that is not a permutation is
+/// ignored (RCM again).
+#[test]
+fn catenary_with_arrow_keeps_the_position_candidate() {
+    let cat = CatenaryParams {
+        n_spans: 2,
+        element_length: 0.5,
+        ..CatenaryParams::default()
+    }
+    .build()
+    .unwrap();
+    let contact = cat.model.wire_offset(cat.contact_wire).unwrap();
+    let len = 4 * cat.model.node_positions(cat.contact_wire).unwrap().len();
+    let mut candidate = cat.model.dofs_by_position();
+    let nw = cat.model.n_dofs();
+    candidate.extend(nw..nw + 3);
+    let (pattern, values) = coupled_system(cat.model, contact, len);
+    let rcm = SparseLu::new(&pattern).unwrap().band_info().expect("band");
+    let info = SparseLu::with_candidate(&pattern, Some(&candidate))
+        .unwrap()
+        .band_info()
+        .expect("band path");
+    assert_eq!(info.n_border, 3, "{info:?}");
+    assert!(info.candidate && !info.rcm, "{info:?}");
+    assert_eq!((info.lower, info.upper), (15, 15), "{info:?}");
+    assert!(rcm.lower + rcm.upper > 30, "RCM {rcm:?}");
+    let b = random_rhs(pattern.n(), 6);
+    check_band_against_faer_with(&pattern, Some(&candidate), &values, &b, "by position");
+    let mut bad = candidate.clone();
+    bad.pop();
+    let ignored = SparseLu::with_candidate(&pattern, Some(&bad))
+        .unwrap()
+        .band_info()
+        .expect("band path");
+    assert_eq!(ignored, rcm);
 }
 
 /// A matrix that needs row exchanges: the diagonal-dominant arrow matrix with a zero

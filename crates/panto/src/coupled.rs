@@ -833,6 +833,15 @@ impl DynamicSystem for CoupledSystem {
     fn pattern(&self) -> &SparsityPattern {
         &self.pattern
     }
+    /// The wire's coordinates by position along the line
+    /// ([`ancf::Model::dofs_by_position`]: messenger and contact wire node by node), then
+    /// the pantographs'; `None` without a flexible wire.
+    fn ordering_candidate(&self) -> Option<Vec<usize>> {
+        let model = self.model()?;
+        let mut order = model.dofs_by_position();
+        order.extend(model.n_dofs()..self.n_dofs());
+        Some(order)
+    }
     fn mass_values(&self) -> &[f64] {
         &self.mass
     }

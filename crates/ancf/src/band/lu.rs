@@ -134,8 +134,12 @@ pub struct BandInfo {
     pub lower: usize,
     /// Upper half-bandwidth of the ordered core.
     pub upper: usize,
-    /// Whether the core is in reverse Cuthill–McKee order (otherwise its natural order).
+    /// Whether the core is in reverse Cuthill–McKee order (otherwise its natural order or
+    /// the caller's candidate).
     pub rcm: bool,
+    /// Whether the core is in the order of the caller's candidate
+    /// ([`BandedLu::analyze_with`]).
+    pub candidate: bool,
     /// Stored factor entries: band, `A⁻¹B`, `C` and the corner.
     pub storage: usize,
 }
@@ -202,6 +206,7 @@ pub struct BandedLu {
     /// Permuted right-hand side / solution.
     work: Vec<f64>,
     rcm: bool,
+    candidate: bool,
 }
 
 /// Symmetrized adjacency (CSR) of the pattern's graph, diagonal excluded, each list
@@ -390,6 +395,14 @@ impl BandedLu {
     /// the bordered-band kind, or when the buffers cannot be allocated; the caller then
     /// uses a general sparse LU.
     pub fn analyze(pattern: &SparsityPattern) -> Option<Self> {
+        Self::analyze_with(pattern, None)
+    }
+
+    /// [`BandedLu::analyze`] with a caller's ordering candidate of all `n` coordinates
+    /// (`candidate[new] = old`; the border is taken out of it): it is kept when its band
+    /// (`kl + ku`) is strictly narrower than the one of the natural or RCM order. A
+    /// candidate that is not a permutation of `0..n` is ignored.
+    pub fn analyze_with(pattern: &SparsityPattern, candidate: Option<&[usize]>) -> Option<Self> {
         let n = pattern.n();
         if n == 0 || u32::try_from(n).is_err() {
             return None;
@@ -437,11 +450,27 @@ impl BandedLu {
         }
         let by_rcm = half_bandwidths(col_ptr, row_idx, &rcm_pos);
         let rcm = prefer_rcm(natural, by_rcm);
-        let ((kl, ku), mut pos) = if rcm {
+        let ((mut kl, mut ku), mut pos) = if rcm {
             (by_rcm, rcm_pos)
         } else {
             (natural, core_id)
         };
+        let mut by_candidate = false;
+        if let Some(c) = candidate.filter(|c| super::ldl::inverse_permutation(c, n).is_some()) {
+            let mut c_pos = vec![usize::MAX; n];
+            let mut next = 0usize;
+            for &v in c {
+                if ptr[v + 1] - ptr[v] <= threshold {
+                    c_pos[v] = next;
+                    next += 1;
+                }
+            }
+            let (cl, cu) = half_bandwidths(col_ptr, row_idx, &c_pos);
+            if cl + cu < kl + ku {
+                (kl, ku, pos, by_candidate) = (cl, cu, c_pos, true);
+            }
+        }
+        let rcm = rcm && !by_candidate;
 
         // Profitability.
         let ld = kl + ku + 1;
@@ -508,6 +537,7 @@ impl BandedLu {
             c_range: vec![(0, 0); nb],
             work: zeros(n)?,
             rcm,
+            candidate: by_candidate,
         })
     }
 
@@ -520,6 +550,7 @@ impl BandedLu {
             lower: self.kl,
             upper: self.ku,
             rcm: self.rcm,
+            candidate: self.candidate,
             storage: self.band.band_len() + self.band.extra().len(),
         }
     }

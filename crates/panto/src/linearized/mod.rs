@@ -371,7 +371,7 @@ impl LinearStepper {
                 next[r] += 1;
             }
         }
-        let candidate = ordering_candidate(system);
+        let candidate = system.ordering_candidate();
         let (factor, diag) =
             match BandLdl::with_candidate(n, &row_ptr, &col_idx, &s0_csr, candidate.as_deref()) {
                 Some(band) => {
@@ -859,14 +859,4 @@ pub(super) fn initial_pantograph_accelerations(
         .zip(&p.masses)
         .map(|(ri, &m)| if m > 0.0 { Some(-ri / m) } else { None })
         .collect()
-}
-
-/// The band solvers' ordering candidate for the coupled system's coordinates: the wire's
-/// by position along the line ([`ancf::Model::dofs_by_position`], messenger and contact
-/// wire interleaved node by node), then the pantographs'. `None` without a flexible wire.
-pub(crate) fn ordering_candidate(system: &CoupledSystem) -> Option<Vec<usize>> {
-    let model = system.model()?;
-    let mut order = model.dofs_by_position();
-    order.extend(model.n_dofs()..system.n_dofs());
-    Some(order)
 }

@@ -324,7 +324,7 @@ impl ModalStepper {
             w_ptr[i + 1] = w_col.len();
         }
         // The wire's free coordinates in the order of the coupled system's candidate.
-        let candidate: Option<Vec<usize>> = super::ordering_candidate(system).map(|order| {
+        let candidate: Option<Vec<usize>> = system.ordering_candidate().map(|order| {
             order
                 .into_iter()
                 .filter_map(|i| coord.get(i).copied().filter(|&c| c != NONE))
