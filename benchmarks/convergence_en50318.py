@@ -1,7 +1,7 @@
 """Convergence of the EN 50318 case in the time step and the element length.
 
     python benchmarks/convergence_en50318.py [--speed 300] [--workers 2] [--linearized]
-        [--json out.json]
+        [--json out.json] [--settings DT:H [DT:H ...]]
 
 Runs the ``en50318`` scenario (10 spans of 60 m, the reference pantograph of the
 standard) at one speed for a grid of ``solver.dt`` and ``wire.element_length`` around the
@@ -11,6 +11,10 @@ prints the figures of the EN 50318 table that the issue names (the 0-20 Hz stand
 deviation, maximum and minimum of the contact force in the analysis section, and the
 largest support uplift) with their deviation from the reference, in percent, and the wall
 time of the run.
+
+``--settings`` runs the listed settings instead of the grid, the first as the reference; for
+example ``--settings 5e-5:0.125 2e-4:0.25 2e-4:0.125`` checks the present defaults (2e-4 s,
+0.25 m) against their own reference of issue 14 (a quarter of the step, half the element).
 
 Each run is one child process; ``--workers`` of them run at a time, so the wall times are
 those of a machine with that many busy cores (on 2 cores, 2 workers slow each run by a few
@@ -72,13 +76,28 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2, help="child processes at a time")
     parser.add_argument("--linearized", action="store_true", help="solver.linearized = true")
     parser.add_argument("--json", help="also write the rows as JSON to this file")
+    parser.add_argument(
+        "--settings",
+        nargs="+",
+        metavar="DT:H",
+        help="run these (dt in s, element length in m) instead of the grid; first = reference",
+    )
     args = parser.parse_args()
-    jobs = [(args.speed, dt, h, args.linearized) for dt, h in GRID]
+    grid = GRID
+    if args.settings:
+        try:
+            grid = [(float(a), float(b)) for a, b in (s.split(":") for s in args.settings)]
+        except ValueError:
+            parser.error(f"--settings takes DT:H pairs such as 5e-5:0.125, got {args.settings}")
+    jobs = [(args.speed, dt, h, args.linearized) for dt, h in grid]
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
         rows = list(pool.map(run, jobs))
     ref = rows[0]
     mode = "linearized" if args.linearized else "nonlinear"
-    print(f"EN 50318 case, {args.speed:g} km/h, {mode} mode; reference dt = 5e-5 s, 0.25 m")
+    print(
+        f"EN 50318 case, {args.speed:g} km/h, {mode} mode; reference dt = {ref['dt']:g} s, "
+        f"{ref['element_length']:g} m"
+    )
     print()
     head = "| dt (s) | element (m) | " + " | ".join(f"{k} (dev. %)" for k in FIGURES)
     print(head + " | wall (s) | x real time |")

@@ -41,7 +41,14 @@
 //! lie within [`DynamicSettings::increment_tolerance`] of the solution: with `θ` the
 //! contraction of successive increments, `θ = ‖Δq_k‖/‖Δq_{k−1}‖`, the remaining error is
 //! about `η‖Δq_k‖`, `η = θ/(1 − θ)` (the simplified-Newton test of Hairer & Wanner, *Solving
-//! Ordinary Differential Equations II*, §IV.8). Before the second iteration of a step `θ` is
+//! Ordinary Differential Equations II*, §IV.8). The norm is the maximum over the
+//! coordinates weighted by [`DynamicSystem::increment_weights`], in metres: a wire's slopes
+//! count by a quarter of their elements' length, the largest displacement of the wire that a
+//! slope increment makes (before, every coordinate counted as a length, so a dimensionless
+//! slope error of 3e-8 kept a second iteration that moves the wire by less than 1e-9 m; the
+//! paper's case went from 1.66 to 1.27 iterations per step, with its contact-force mean,
+//! std and max within 0.013 % of a run converged to 1e-10, and the `en50318` scenario from
+//! 2.00 to 1.98, within 0.04 %). Before the second iteration of a step `θ` is
 //! not known; the estimate of the previous step is used, raised to the power 0.8 so that it
 //! drifts towards 1 until it is measured again. The test saves the residual evaluation after
 //! the last correction.
@@ -64,7 +71,7 @@
 //! matrix, and is not tested.
 
 use crate::sparse::SparseLu;
-use crate::system::{norm_inf, DynamicSystem, FixedDofFilter, SolverStats};
+use crate::system::{norm_inf, weighted_norm_inf, DynamicSystem, FixedDofFilter, SolverStats};
 use crate::{AncfError, Result};
 
 /// Settings of the implicit integrator.
@@ -417,6 +424,8 @@ impl AlphaStep {
 /// The integrator's state and work arrays.
 pub struct GeneralizedAlpha {
     settings: DynamicSettings,
+    /// Weights of the increment test ([`DynamicSystem::increment_weights`]; `None`: 1).
+    weights: Option<Vec<f64>>,
     alpha: AlphaParameters,
     lu: SparseLu,
     mass: MassOperator,
@@ -530,6 +539,7 @@ impl GeneralizedAlpha {
             history_len: 0,
             history_h: settings.dt,
             extrapolate: true,
+            weights: system.increment_weights().filter(|w| w.len() == n),
         })
     }
 
@@ -723,7 +733,7 @@ impl GeneralizedAlpha {
                 *tq += d;
                 (*tv, *ta) = step.correct(d, *tv, *ta);
             }
-            let dq = norm_inf(&self.r);
+            let dq = weighted_norm_inf(&self.r, self.weights.as_deref());
             prev = res;
             iterations += 1;
             if iterations >= 2 {

@@ -490,6 +490,39 @@ impl Model {
         order
     }
 
+    /// Weights of the coordinates in a Newton increment test, m per unit: 1 for the
+    /// positions `x`, `z` of a node, and for its slopes `∂x/∂s`, `∂z/∂s` a quarter of the
+    /// longer of its elements. A slope increment `δ` at a node moves the position field of
+    /// its elements by at most `h/4·δ` (the cubic Hermite shape function of a slope is
+    /// `h·ξ(1 − ξ)²`, and the two slopes of an element together reach `h·ξ(1 − ξ) ≤ h/4`),
+    /// so the weighted maximum norm of an increment bounds the largest displacement of the
+    /// wire it makes within a factor of 2 (`‖Δr‖∞ ≤ ‖Δq_pos‖∞ + h/4·‖Δq_slope‖∞`).
+    pub fn increment_weights(&self) -> Vec<f64> {
+        let mut w = vec![1.0; self.n_dofs];
+        for wire in &self.wires {
+            let nn = wire.node_x.len();
+            for k in 0..nn {
+                let left = if k > 0 {
+                    wire.node_x[k] - wire.node_x[k - 1]
+                } else {
+                    0.0
+                };
+                let right = if k + 1 < nn {
+                    wire.node_x[k + 1] - wire.node_x[k]
+                } else {
+                    0.0
+                };
+                let h = left.max(right);
+                for d in [2, 3] {
+                    if let Some(x) = w.get_mut(wire.offset + 4 * k + d) {
+                        *x = 0.25 * h;
+                    }
+                }
+            }
+        }
+        w
+    }
+
     /// Index of the first coordinate of a wire.
     pub fn wire_offset(&self, wire: usize) -> Option<usize> {
         self.wires.get(wire).map(|w| w.offset)

@@ -32,6 +32,14 @@ pub trait DynamicSystem {
     fn ordering_candidate(&self) -> Option<Vec<usize>> {
         None
     }
+    /// Weights of the coordinates in the integrator's Newton increment test, in metres per
+    /// unit of each coordinate (`None`, the default: every coordinate counts as a length).
+    /// A wire's slope coordinates are dimensionless; [`crate::Model::increment_weights`]
+    /// weighs them by a quarter of their elements' length, what a slope increment moves the
+    /// wire's position field at most.
+    fn increment_weights(&self) -> Option<Vec<f64>> {
+        None
+    }
     /// Values of the constant mass matrix on [`DynamicSystem::pattern`].
     fn mass_values(&self) -> &[f64];
     /// Indices of fixed coordinates (their increments are zero).
@@ -171,6 +179,27 @@ impl FixedDofFilter {
 }
 
 /// Maximum norm; NaN if any entry is NaN, infinite if any is infinite.
+/// `max_i |w_i·x_i|` (`norm_inf(x)` without weights).
+pub(crate) fn weighted_norm_inf(x: &[f64], w: Option<&[f64]>) -> f64 {
+    match w {
+        None => norm_inf(x),
+        Some(w) => {
+            let mut m = 0.0_f64;
+            let mut sum = 0.0_f64;
+            for (&v, &wi) in x.iter().zip(w) {
+                let a = (v * wi).abs();
+                sum += a;
+                m = m.max(a);
+            }
+            if sum.is_finite() {
+                m
+            } else {
+                f64::INFINITY
+            }
+        }
+    }
+}
+
 pub(crate) fn norm_inf(x: &[f64]) -> f64 {
     // Four independent running maxima (no NaN branch in the loop); a NaN or infinity makes
     // the running sum non-finite, and only then is the vector searched for a NaN.

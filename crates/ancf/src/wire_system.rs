@@ -45,6 +45,9 @@ impl DynamicSystem for WireSystem {
     fn ordering_candidate(&self) -> Option<Vec<usize>> {
         Some(self.model.dofs_by_position())
     }
+    fn increment_weights(&self) -> Option<Vec<f64>> {
+        Some(self.model.increment_weights())
+    }
     fn mass_values(&self) -> &[f64] {
         &self.mass
     }

@@ -336,3 +336,51 @@ fn alpha_step_formulas_satisfy_the_scheme() {
         }
     }
 }
+
+/// The weights of the increment test (`Model::increment_weights`): 1 for the positions, a
+/// quarter of the longer adjacent element for the slopes, and that quarter is what a slope
+/// increment can move the wire. Reference: the cubic Hermite shape functions of the slopes,
+/// `h·ξ(1 − ξ)²` and `−h·ξ²(1 − ξ)`; slopes `+δ` and `−δ` at the two nodes of an element
+/// lift its midpoint by `h₀/4·δ`, and no point of the element by more (sampled at 201
+/// points), with `h₀` the element's stress-free length, shorter than the mesh spacing `h`
+/// by the strain `T/EA` (8e-4 on the paper's wire): the weight `h/4` is the bound, and the
+/// midpoint reaches it within 0.2 %. Round-off: 1e-12 m on heights of about 5 m.
+#[test]
+fn increment_weights_are_the_largest_displacement_of_a_slope_increment() {
+    use ancf::{TrolleyWireParams, WirePoint};
+    let wire = TrolleyWireParams::default().build().expect("paper wire");
+    let m = &wire.model;
+    let w = m.increment_weights();
+    assert_eq!(w.len(), m.n_dofs());
+    let xs = m.node_positions(0).expect("nodes");
+    let q0 = m.initial_coordinates().to_vec();
+    let d = 1e-3;
+    for k in [0, 1, 57, xs.len() - 2] {
+        let longer = if k == 0 {
+            xs[1] - xs[0]
+        } else {
+            (xs[k] - xs[k - 1]).max(xs[k + 1] - xs[k])
+        };
+        assert_eq!(&w[4 * k..4 * k + 2], &[1.0, 1.0], "positions of node {k}");
+        assert_eq!(w[4 * k + 2], 0.25 * longer, "∂x/∂s of node {k}");
+        assert_eq!(w[4 * k + 3], 0.25 * longer, "∂z/∂s of node {k}");
+        let he = xs[k + 1] - xs[k];
+        let mut q = q0.clone();
+        q[4 * k + 3] += d;
+        q[4 * (k + 1) + 3] -= d;
+        let mut largest = 0.0_f64;
+        for i in 0..=200 {
+            let x = xs[k] + he * (i as f64) / 200.0;
+            let at = m.locate(WirePoint { wire: 0, x }).expect("on the wire");
+            let dz = m.height(&q, &at) - m.height(&q0, &at);
+            largest = largest.max(dz.abs());
+            if i == 100 {
+                assert!(
+                    (dz / (0.25 * he * d) - 1.0).abs() < 2e-3,
+                    "midpoint of element {k}: {dz:e}"
+                );
+            }
+        }
+        assert!(largest <= 0.25 * he * d + 1e-12, "element {k}: {largest:e}");
+    }
+}

@@ -842,6 +842,14 @@ impl DynamicSystem for CoupledSystem {
         order.extend(model.n_dofs()..self.n_dofs());
         Some(order)
     }
+    /// The wire's weights ([`ancf::Model::increment_weights`]: slopes by a quarter of their
+    /// elements' length), then 1 for the pantographs' coordinates (lengths).
+    fn increment_weights(&self) -> Option<Vec<f64>> {
+        let model = self.model()?;
+        let mut w = model.increment_weights();
+        w.resize(self.n_dofs(), 1.0);
+        Some(w)
+    }
     fn mass_values(&self) -> &[f64] {
         &self.mass
     }

@@ -343,3 +343,37 @@ fn contact_jacobian_carries_the_convective_term() {
     assert!(conv > 1.0, "the case must have a convective part");
     assert!(err <= 1e-3 * conv, "{err:.3e} vs {conv:.3e}");
 }
+
+/// The Newton increment test weighs the wire's slopes by a quarter of their elements'
+/// length (`ancf::Model::increment_weights`: what a slope increment moves the wire), so that
+/// it tests a displacement in metres. On the paper's case at 300 km/h (whole line, default
+/// 0.25 m elements) that accepts most steps after one iteration (measured 1.27 per step,
+/// against 1.66 with every coordinate counted as a length), and the contact force stays
+/// where a run converged to a residual of 1e-10 (increment test off) puts it.
+/// Reference: that converged run. Tolerance: 0.05 % on the mean, the standard deviation and
+/// the maximum of the contact force (measured: 0.008 %, 0.013 % and 0.005 %), 50 times
+/// below the 1 % that issue 14 allows the discretization.
+#[test]
+fn weighted_increment_test_keeps_the_paper_case_converged() {
+    let cfg = CaseConfig::paper2013(300.0);
+    let mut tight = cfg.clone();
+    tight.solver.tolerance = 1e-10;
+    tight.solver.increment_tolerance = 0.0;
+    let fast = Simulation::new(&cfg).expect("case").run().expect("run");
+    let reference = Simulation::new(&tight).expect("case").run().expect("run");
+    let stats = |f: &[f64]| {
+        let n = f.len() as f64;
+        let mean = f.iter().sum::<f64>() / n;
+        let std = (f.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n).sqrt();
+        let max = f.iter().copied().fold(f64::MIN, f64::max);
+        [mean, std, max]
+    };
+    let a = stats(&fast.first.contact_force);
+    let b = stats(&reference.first.contact_force);
+    let per_step = fast.stats.newton_iterations as f64 / fast.stats.steps as f64;
+    println!("mean/std/max {a:?} vs converged {b:?}; {per_step:.3} iterations per step");
+    for (name, (x, y)) in ["mean", "std", "max"].iter().zip(a.iter().zip(&b)) {
+        assert!(((x - y) / y).abs() < 5e-4, "{name}: {x} vs {y}");
+    }
+    assert!(per_step < 1.4, "{per_step} iterations per step");
+}
