@@ -44,11 +44,15 @@
 //! Ordinary Differential Equations II*, §IV.8). The norm is the maximum over the
 //! coordinates weighted by [`DynamicSystem::increment_weights`], in metres: a wire's slopes
 //! count by a quarter of their elements' length, the largest displacement of the wire that a
-//! slope increment makes (before, every coordinate counted as a length, so a dimensionless
-//! slope error of 3e-8 kept a second iteration that moves the wire by less than 1e-9 m; the
-//! paper's case went from 1.66 to 1.27 iterations per step, with its contact-force mean,
-//! std and max within 0.013 % of a run converged to 1e-10, and the `en50318` scenario from
-//! 2.00 to 1.98, within 0.04 %). Before the second iteration of a step `θ` is
+//! slope increment makes. (Before, every coordinate counted as a length, and a dimensionless
+//! slope error of 3e-8 counted as 3e-8 m although it moves the wire by less than 1e-9 m.)
+//! The default tolerance, 3e-9 m, keeps the accuracy of the former test (1e-8 on every
+//! coordinate): on the paper's case at 300 km/h its 0-20 Hz std, max and min stay within
+//! 0.015 % of a run converged to a residual of 1e-10 (the former test: 0.008 %), with 1.48
+//! instead of 1.66 Newton iterations per step; the `en50318` scenario keeps 2.00 and its
+//! figures to 1e-6. A weighted tolerance of 1e-8 m would take the paper's case to 1.27
+//! iterations per step, but moves its 2.4 N filtered minimum by 0.26 % (6 mN).
+//! Before the second iteration of a step `θ` is
 //! not known; the estimate of the previous step is used, raised to the power 0.8 so that it
 //! drifts towards 1 until it is measured again. The test saves the residual evaluation after
 //! the last correction.
@@ -107,7 +111,7 @@ impl Default for DynamicSettings {
             max_iterations: 25,
             modified_newton: true,
             refactor_ratio: 0.25,
-            increment_tolerance: 1e-8,
+            increment_tolerance: 3e-9,
         }
     }
 }

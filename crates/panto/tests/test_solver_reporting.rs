@@ -346,13 +346,14 @@ fn contact_jacobian_carries_the_convective_term() {
 
 /// The Newton increment test weighs the wire's slopes by a quarter of their elements'
 /// length (`ancf::Model::increment_weights`: what a slope increment moves the wire), so that
-/// it tests a displacement in metres. On the paper's case at 300 km/h (whole line, default
-/// 0.25 m elements) that accepts most steps after one iteration (measured 1.27 per step,
-/// against 1.66 with every coordinate counted as a length), and the contact force stays
+/// it tests a displacement in metres, at the default 3e-9 m. On the paper's case at 300 km/h
+/// (whole line, default 0.25 m elements) that takes fewer iterations than the former test
+/// (1e-8 on every coordinate: 1.66 per step; measured now 1.48), and the contact force stays
 /// where a run converged to a residual of 1e-10 (increment test off) puts it.
-/// Reference: that converged run. Tolerance: 0.05 % on the mean, the standard deviation and
-/// the maximum of the contact force (measured: 0.008 %, 0.013 % and 0.005 %), 50 times
-/// below the 1 % that issue 14 allows the discretization.
+/// Reference: that converged run. Tolerance: 0.01 % on the mean, the standard deviation and
+/// the maximum of the contact force (measured: 0.0055 %, 0.004 % and 0.0023 %; with the former
+/// test all three were within 0.0007 %), 100 times below the 1 % that issue 14 allows the
+/// discretization.
 #[test]
 fn weighted_increment_test_keeps_the_paper_case_converged() {
     let cfg = CaseConfig::paper2013(300.0);
@@ -373,7 +374,7 @@ fn weighted_increment_test_keeps_the_paper_case_converged() {
     let per_step = fast.stats.newton_iterations as f64 / fast.stats.steps as f64;
     println!("mean/std/max {a:?} vs converged {b:?}; {per_step:.3} iterations per step");
     for (name, (x, y)) in ["mean", "std", "max"].iter().zip(a.iter().zip(&b)) {
-        assert!(((x - y) / y).abs() < 5e-4, "{name}: {x} vs {y}");
+        assert!(((x - y) / y).abs() < 1e-4, "{name}: {x} vs {y}");
     }
-    assert!(per_step < 1.4, "{per_step} iterations per step");
+    assert!(per_step < 1.55, "{per_step} iterations per step");
 }
