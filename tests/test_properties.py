@@ -378,6 +378,21 @@ def test_result_files_of_any_damage(which: tuple[str, str], data: st.DataObject)
         assert channel.dtype == np.float64
 
 
+def test_result_file_naming_an_unsupported_zip_version_is_a_result_file_error() -> None:
+    # Found by the property test above: a damaged "version needed to extract" field of the
+    # central directory (here 6.4) makes zipfile raise NotImplementedError, which must
+    # reach the user as a ResultFileError like any other damage.
+    content = bytearray(_SAVED_NPZ["r.npz"])
+    at = content.find(b"PK\x01\x02")
+    assert at >= 0
+    content[at + 6 : at + 8] = (64).to_bytes(2, "little")
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "r.npz"
+        path.write_bytes(bytes(content))
+        with pytest.raises(pantors.ResultFileError, match=r"damaged|cannot|not"):
+            CaseResult.load(path)
+
+
 # -- the command line ---------------------------------------------------------------------
 
 _SPEEDS = st.sampled_from(["300", "300", "200", "0", "-5", "1e400", "nan", "abc", "1000", "120.5"])

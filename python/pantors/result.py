@@ -299,7 +299,14 @@ class CaseResult:
             raise
         except (OSError, EOFError, ValueError, KeyError, TypeError, IndexError) as exc:
             raise _damaged(path, exc) from exc
-        except (zipfile.BadZipFile, zipfile.LargeZipFile, zlib.error, RecursionError) as exc:
+        except (
+            zipfile.BadZipFile,
+            zipfile.LargeZipFile,
+            zlib.error,
+            RecursionError,
+            # zipfile: a damaged header can name an unsupported version or compression.
+            NotImplementedError,
+        ) as exc:
             raise _damaged(path, exc) from exc
         except MemoryError as exc:
             raise _damaged(path, exc, "too large to load") from exc
