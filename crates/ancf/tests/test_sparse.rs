@@ -732,12 +732,10 @@ fn paper_wire_with_arrow_uses_band_and_matches_faer() {
     check_band_against_faer(&pattern, &values, &b, "paper wire + arrow");
 }
 
-/// A 2-span catenary (contact wire + messenger + droppers, 0.5 m elements) with the
-/// arrow over the contact wire. The two wires are numbered one after the other, so the
-/// natural band is ~n/2 wide; RCM must interleave them into a narrow band. Reference:
-/// faer; tolerances see [`RESIDUAL_TOL`].
-#[test]
-fn catenary_with_arrow_uses_rcm_band_and_matches_faer() {
+/// The 2-span catenary of the two tests below (0.5 m elements) with the 3-coordinate arrow
+/// over its contact wire, and the coordinates by position along the line followed by the
+/// arrow's (`Model::dofs_by_position`), an ordering candidate.
+fn two_span_catenary_with_arrow() -> (SparsityPattern, Vec<f64>, Vec<usize>) {
     let cat = CatenaryParams {
         n_spans: 2,
         element_length: 0.5,
@@ -747,7 +745,20 @@ fn catenary_with_arrow_uses_rcm_band_and_matches_faer() {
     .unwrap();
     let contact = cat.model.wire_offset(cat.contact_wire).unwrap();
     let len = 4 * cat.model.node_positions(cat.contact_wire).unwrap().len();
+    let mut candidate = cat.model.dofs_by_position();
+    let nw = cat.model.n_dofs();
+    candidate.extend(nw..nw + 3);
     let (pattern, values) = coupled_system(cat.model, contact, len);
+    (pattern, values, candidate)
+}
+
+/// A 2-span catenary (contact wire + messenger + droppers, 0.5 m elements) with the
+/// arrow over the contact wire. The two wires are numbered one after the other, so the
+/// natural band is ~n/2 wide; RCM must interleave them into a narrow band. Reference:
+/// faer; tolerances see [`RESIDUAL_TOL`].
+#[test]
+fn catenary_with_arrow_uses_rcm_band_and_matches_faer() {
+    let (pattern, values, _) = two_span_catenary_with_arrow();
     let info = SparseLu::new(&pattern)
         .unwrap()
         .band_info()
@@ -768,19 +779,7 @@ fn catenary_with_arrow_uses_rcm_band_and_matches_faer() {
 /// ignored (RCM again).
 #[test]
 fn catenary_with_arrow_keeps_the_position_candidate() {
-    let cat = CatenaryParams {
-        n_spans: 2,
-        element_length: 0.5,
-        ..CatenaryParams::default()
-    }
-    .build()
-    .unwrap();
-    let contact = cat.model.wire_offset(cat.contact_wire).unwrap();
-    let len = 4 * cat.model.node_positions(cat.contact_wire).unwrap().len();
-    let mut candidate = cat.model.dofs_by_position();
-    let nw = cat.model.n_dofs();
-    candidate.extend(nw..nw + 3);
-    let (pattern, values) = coupled_system(cat.model, contact, len);
+    let (pattern, values, candidate) = two_span_catenary_with_arrow();
     let rcm = SparseLu::new(&pattern).unwrap().band_info().expect("band");
     let info = SparseLu::with_candidate(&pattern, Some(&candidate))
         .unwrap()
