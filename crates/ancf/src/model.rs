@@ -457,8 +457,9 @@ impl Model {
     /// the nodes of all wires sorted by x, wires in index order at equal x, each node's four
     /// coordinates together. An ordering candidate for the band solvers: wires whose nodes
     /// share their x (a catenary's messenger and contact wire, joined by droppers) are
-    /// interleaved node by node, which bounds the half-bandwidth by the coordinates of the
-    /// widest coupling along x (15 for a dropper between two elements), whatever the
+    /// interleaved node by node, which bounds the half-bandwidth by the widest coupling along
+    /// x: 11, as an element couples node k of its wire with node k + 1, eight positions on
+    /// (a dropper at a node couples two heights four positions apart), whatever the
     /// graph's level structure (reverse Cuthill–McKee gives 18 to 19 on the EN 50318
     /// catenary because the stub of one wire before its first dropper folds back into the
     /// levels of the other).
@@ -846,12 +847,29 @@ impl Model {
         Ok(entries)
     }
 
-    fn link_dofs(&self, l: &Link) -> Vec<usize> {
-        let mut dofs: Vec<usize> = (l.bottom.first_dof..l.bottom.first_dof + 8).collect();
+    /// The coordinates a link couples, with `G = ∂δ/∂q` on each: those of its elements on
+    /// which its vertical gradient is not zero. A link at a node (the catenary's droppers,
+    /// the mesh has a node at each) moves with that node's height alone, so it couples two
+    /// coordinates, not the sixteen of its two elements; a wider block would only widen the
+    /// band with zeros (the nonlinear LU's half-bandwidth on a catenary: 15 with the whole
+    /// elements, 11 with the gradient's support).
+    fn link_gradient(&self, l: &Link) -> Vec<(usize, f64)> {
+        let mut out: Vec<(usize, f64)> = (0..8)
+            .filter(|&k| l.g_bottom[k] != 0.0)
+            .map(|k| (l.bottom.first_dof + k, -l.g_bottom[k]))
+            .collect();
         if let Some(t) = &l.top {
-            dofs.extend(t.first_dof..t.first_dof + 8);
+            out.extend(
+                (0..8)
+                    .filter(|&k| l.g_top[k] != 0.0)
+                    .map(|k| (t.first_dof + k, l.g_top[k])),
+            );
         }
-        dofs
+        out
+    }
+
+    fn link_dofs(&self, l: &Link) -> Vec<usize> {
+        self.link_gradient(l).into_iter().map(|(d, _)| d).collect()
     }
 
     /// Computes the positions of the model's blocks in `pattern`, which must contain
@@ -1054,28 +1072,19 @@ impl Model {
             if coef == 0.0 {
                 continue;
             }
-            // G = ∂δ/∂q: −g_bottom on the bottom block, +g_top on the top block.
-            let nb = 8;
-            let n = if l.top.is_some() { 16 } else { 8 };
-            let grad = |k: usize| -> f64 {
-                if k < nb {
-                    -l.g_bottom[k]
-                } else {
-                    l.g_top[k - nb]
-                }
-            };
-            // The link force on the coordinates is f = N·G with G = ∂δ/∂q, so
-            // ∂f/∂q = k·G·Gᵀ and ∂f/∂v = c·G·Gᵀ.
-            for c in 0..n {
-                let gc = grad(c);
-                if gc == 0.0 {
-                    continue;
-                }
-                for r in 0..n {
-                    let gr = grad(r);
-                    if gr != 0.0 {
-                        values[p[n * c + r]] += coef * gr * gc;
-                    }
+            // G = ∂δ/∂q (−g_bottom on the bottom element, +g_top on the top one) on the
+            // coordinates of its support, in the order of the pattern's block. The link
+            // force on the coordinates is f = N·G, so ∂f/∂q = k·G·Gᵀ and ∂f/∂v = c·G·Gᵀ.
+            let (bottom, top) = (&l.g_bottom, &l.g_top);
+            let grad = bottom.iter().filter(|g| **g != 0.0).map(|g| -g).chain(
+                l.top
+                    .iter()
+                    .flat_map(|_| top.iter().filter(|g| **g != 0.0).copied()),
+            );
+            let n = grad.clone().count();
+            for (c, gc) in grad.clone().enumerate() {
+                for (r, gr) in grad.clone().enumerate() {
+                    values[p[n * c + r]] += coef * gr * gc;
                 }
             }
         }

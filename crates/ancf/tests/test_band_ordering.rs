@@ -3,10 +3,12 @@
 //! node x and droppers join them.
 //!
 //! References:
-//! * the bound of the half-bandwidth is counted by hand: in the node-interleaved order a
-//!   dropper's block (the element of each wire that holds it: two nodes of each wire, four
-//!   consecutive nodes, 16 coordinates) spans 16 consecutive positions, so no entry lies
-//!   more than 15 from the diagonal; an element block alone spans 3 nodes (12 positions);
+//! * the half-bandwidth is counted by hand: in the node-interleaved order (contact wire
+//!   node k, messenger node k, contact wire node k + 1, ...) an element couples the four
+//!   coordinates of node k of its wire with those of node k + 1, eight positions on: the
+//!   block spans positions 8k..8k + 11, so no entry lies more than 11 from the diagonal. A
+//!   dropper sits at a node of both wires (the mesh has a node at each) and couples the two
+//!   heights there, four positions apart;
 //! * the solution of the `LDLᵀ` in the candidate ordering against the same solver in its
 //!   reverse Cuthill–McKee ordering (the ordering changes only the rounding; tolerance
 //!   1e-12 relative on a matrix with condition number below 10).
@@ -53,8 +55,8 @@ fn the_position_order_is_a_permutation_that_interleaves_the_wires() {
     // Node by node: contact wire (wire 0) node k, messenger (wire 1) node k, ...
     let off = model.wire_offset(1).expect("two wires");
     assert_eq!(&order[..8], &[0, 1, 2, 3, off, off + 1, off + 2, off + 3]);
-    // The bound counted in the module documentation, met exactly (a dropper exists).
-    assert_eq!(half_bandwidth(&pattern, &pos), 15);
+    // The bound counted in the module documentation, met exactly.
+    assert_eq!(half_bandwidth(&pattern, &pos), 11);
     // The natural order (wire after wire) is as wide as a wire.
     let natural: Vec<usize> = (0..n).collect();
     assert!(half_bandwidth(&pattern, &natural) >= off);
@@ -89,7 +91,7 @@ fn the_ldlt_keeps_the_narrower_candidate_and_solves_alike() {
     let candidate = model.dofs_by_position();
     let rcm = BandLdl::new(n, cp, ri, &vals).expect("SPD band");
     let mut by_x = BandLdl::with_candidate(n, cp, ri, &vals, Some(&candidate)).expect("SPD band");
-    // 15 padded to a multiple of 8; reverse Cuthill–McKee is wider on this line.
+    // 11 padded to a multiple of 8; reverse Cuthill–McKee is wider on this line.
     assert_eq!(by_x.bandwidth(), 16);
     assert!(rcm.bandwidth() > 16, "RCM {}", rcm.bandwidth());
     assert_eq!(by_x.perm(), Some(&candidate[..]));

@@ -772,8 +772,9 @@ fn catenary_with_arrow_uses_rcm_band_and_matches_faer() {
 
 /// The same catenary and arrow analysed with the coordinates by position along the line
 /// (`Model::dofs_by_position`, then the 3 arrow coordinates) as candidate. Counted by hand:
-/// in that order a dropper's block (two nodes of each wire) spans 16 consecutive
-/// coordinates, so both half-bandwidths are 15, narrower than RCM's (19 on this line);
+/// in that order an element's block spans 12 consecutive coordinates (node k of its wire
+/// and node k + 1, eight positions on) and a dropper couples two heights four positions
+/// apart, so both half-bandwidths are 11, narrower than RCM's;
 /// the candidate must be kept, the border taken out of it, and the solution must match
 /// faer (tolerances see [`RESIDUAL_TOL`]). A candidate that is not a permutation is
 /// ignored (RCM again).
@@ -787,8 +788,8 @@ fn catenary_with_arrow_keeps_the_position_candidate() {
         .expect("band path");
     assert_eq!(info.n_border, 3, "{info:?}");
     assert!(info.candidate && !info.rcm, "{info:?}");
-    assert_eq!((info.lower, info.upper), (15, 15), "{info:?}");
-    assert!(rcm.lower + rcm.upper > 30, "RCM {rcm:?}");
+    assert_eq!((info.lower, info.upper), (11, 11), "{info:?}");
+    assert!(rcm.lower + rcm.upper > 22, "RCM {rcm:?}");
     let b = random_rhs(pattern.n(), 6);
     check_band_against_faer_with(&pattern, Some(&candidate), &values, &b, "by position");
     let mut bad = candidate.clone();

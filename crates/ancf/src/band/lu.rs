@@ -309,13 +309,14 @@ fn solve_rows_avx(rows: &BandStorage, y: &mut [f64]) {
     solve_rows(rows, y);
 }
 
-/// The older part of a row's dot product in [`solve_rows`]. Short rows (a single wire's band,
-/// up to 11 entries) run as one chain, which the processor overlaps across rows; longer ones
-/// (a catenary's, about 24) with the four accumulators of [`dot`], which cut the chain
-/// (EN 50318 nonlinear: 0.82 of the time of one chain; paper case unchanged).
+/// The older part of a row's dot product in [`solve_rows`]. Short parts (a single wire's
+/// band of 7: 6 entries) run as one chain, which the processor overlaps across rows; from 8
+/// entries on (a catenary's band of 11: 10) with the four accumulators of [`dot`], which cut
+/// the chain (EN 50318 nonlinear, band 24 then: 0.82 of the time of one chain; band 11 with
+/// the bound at 12 instead of 8: 0.971, side by side; paper case unchanged).
 #[inline(always)]
 fn row_dot(a: &[f64], b: &[f64]) -> f64 {
-    if a.len() >= 12 {
+    if a.len() >= 8 {
         dot(a, b)
     } else {
         let mut s = 0.0;
