@@ -178,28 +178,38 @@ impl FixedDofFilter {
     }
 }
 
-/// Maximum norm; NaN if any entry is NaN, infinite if any is infinite.
-/// `max_i |w_i·x_i|` (`norm_inf(x)` without weights).
+/// `max_i |w_i·x_i|` ([`norm_inf`] without weights); NaN if any product is NaN, infinite
+/// if any is infinite. Four running maxima and a running sum, as in [`norm_inf`].
 pub(crate) fn weighted_norm_inf(x: &[f64], w: Option<&[f64]>) -> f64 {
-    match w {
-        None => norm_inf(x),
-        Some(w) => {
-            let mut m = 0.0_f64;
-            let mut sum = 0.0_f64;
-            for (&v, &wi) in x.iter().zip(w) {
-                let a = (v * wi).abs();
-                sum += a;
-                m = m.max(a);
-            }
-            if sum.is_finite() {
-                m
-            } else {
-                f64::INFINITY
-            }
+    let Some(w) = w else {
+        return norm_inf(x);
+    };
+    let mut m = [0.0_f64; 4];
+    let mut sum = 0.0_f64;
+    let (xc, wc) = (x.chunks_exact(4), w.chunks_exact(4));
+    let (xr, wr) = (xc.remainder(), wc.remainder());
+    for (c, d) in xc.zip(wc) {
+        for k in 0..4 {
+            let a = (c[k] * d[k]).abs();
+            m[k] = if a > m[k] { a } else { m[k] };
+            sum += a;
         }
+    }
+    for (&v, &d) in xr.iter().zip(wr) {
+        let a = (v * d).abs();
+        m[0] = if a > m[0] { a } else { m[0] };
+        sum += a;
+    }
+    if sum.is_finite() {
+        m[0].max(m[1]).max(m[2].max(m[3]))
+    } else if x.iter().zip(w).any(|(v, d)| (v * d).is_nan()) {
+        f64::NAN
+    } else {
+        f64::INFINITY
     }
 }
 
+/// Maximum norm; NaN if any entry is NaN, infinite if any is infinite.
 pub(crate) fn norm_inf(x: &[f64]) -> f64 {
     // Four independent running maxima (no NaN branch in the loop); a NaN or infinity makes
     // the running sum non-finite, and only then is the vector searched for a NaN.
@@ -222,4 +232,34 @@ pub(crate) fn norm_inf(x: &[f64]) -> f64 {
         return f64::NAN;
     }
     m[0].max(m[1]).max(m[2].max(m[3]))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{norm_inf, weighted_norm_inf};
+
+    /// Both norms against the one-line definition `max |w_i·x_i|` on lengths that exercise
+    /// the four lanes and the remainder (exact: a maximum of products involves no rounding
+    /// but that of each product), and the NaN and infinity rules.
+    #[test]
+    fn norms_match_their_definition() {
+        for n in [0, 1, 3, 4, 7, 8, 13] {
+            let x: Vec<f64> = (0..n).map(|i| ((i * 7 % 11) as f64 - 5.0) * 0.3).collect();
+            let w: Vec<f64> = (0..n).map(|i| 0.0625 + (i % 3) as f64).collect();
+            let plain = x.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+            let weighted = x
+                .iter()
+                .zip(&w)
+                .fold(0.0_f64, |m, (v, d)| m.max((v * d).abs()));
+            assert_eq!(norm_inf(&x), plain, "n {n}");
+            assert_eq!(weighted_norm_inf(&x, None), plain, "n {n}");
+            assert_eq!(weighted_norm_inf(&x, Some(&w)), weighted, "n {n}");
+        }
+        let w = [1.0, 0.25, 1.0, 1.0, 0.5];
+        assert!(weighted_norm_inf(&[1.0, f64::NAN, 0.0, 0.0, 2.0], Some(&w)).is_nan());
+        assert_eq!(
+            weighted_norm_inf(&[1.0, 0.0, 0.0, 0.0, f64::INFINITY], Some(&w)),
+            f64::INFINITY
+        );
+    }
 }
