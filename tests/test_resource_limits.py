@@ -15,6 +15,7 @@ import sys
 import textwrap
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -166,14 +167,13 @@ except BaseException as exc:
 """
 
 
-def test_ctrl_c_stops_a_long_run_within_half_a_second() -> None:
-    """SIGINT to a process in its first run_case (a run of minutes) raises KeyboardInterrupt
-    within 0.5 s of the signal, with the steps done on ``exc.partial_result``.
-    Reference: the issue's bound (0.5 s; the core polls every 5 ms). The latency is the
-    difference of CLOCK_MONOTONIC readings in the two processes."""
+def _interrupt_after(script: str, delay: float) -> tuple[dict[str, Any], float, str]:
+    """Runs ``script`` in a child process, sends it SIGINT ``delay`` s after it printed
+    ``ready``, and returns its last JSON report, the CLOCK_MONOTONIC time of the signal and
+    the tail of its stderr."""
     env = dict(os.environ, PYTHONPATH=str(_PYTHON))
     proc = subprocess.Popen(
-        [sys.executable, "-c", _CTRL_C],
+        [sys.executable, "-c", script],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -182,15 +182,23 @@ def test_ctrl_c_stops_a_long_run_within_half_a_second() -> None:
     try:
         assert proc.stdout is not None
         assert proc.stdout.readline().strip() == "ready"
-        time.sleep(3.0)  # into the time loop
+        time.sleep(delay)
         sent = time.monotonic()
         proc.send_signal(signal.SIGINT)
         out, err = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
             proc.kill()
-    report = json.loads(out.strip().splitlines()[-1])
-    assert report["outcome"] == "KeyboardInterrupt", (report, err[-2000:])
+    return json.loads(out.strip().splitlines()[-1]), sent, err[-2000:]
+
+
+def test_ctrl_c_stops_a_long_run_within_half_a_second() -> None:
+    """SIGINT to a process in its first run_case (a run of minutes) raises KeyboardInterrupt
+    within 0.5 s of the signal, with the steps done on ``exc.partial_result``.
+    Reference: the issue's bound (0.5 s; the core polls every 5 ms). The latency is the
+    difference of CLOCK_MONOTONIC readings in the two processes."""
+    report, sent, err = _interrupt_after(_CTRL_C, 3.0)  # into the time loop
+    assert report["outcome"] == "KeyboardInterrupt", (report, err)
     latency = report["caught"] - sent
     assert 0.0 <= latency < 0.5, latency
     assert report["samples"] > 10
@@ -302,25 +310,8 @@ def test_ctrl_c_stops_the_modal_eigen_solution_within_half_a_second() -> None:
     thousands of Lanczos steps, minutes of work) raises KeyboardInterrupt within 0.5 s.
     Reference: the same bound as the time loop's (the Lanczos loop polls once per step, a
     few ms)."""
-    env = dict(os.environ, PYTHONPATH=str(_PYTHON))
-    proc = subprocess.Popen(
-        [sys.executable, "-c", _CTRL_C_MODAL],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        env=env,
-    )
-    try:
-        assert proc.stdout is not None
-        assert proc.stdout.readline().strip() == "ready"
-        time.sleep(4.0)  # past the static solve, into the Lanczos steps
-        sent = time.monotonic()
-        proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=60)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    report = json.loads(out.strip().splitlines()[-1])
-    assert report["outcome"] == "KeyboardInterrupt", (report, err[-2000:])
+    # Past the static solve, into the Lanczos steps.
+    report, sent, err = _interrupt_after(_CTRL_C_MODAL, 4.0)
+    assert report["outcome"] == "KeyboardInterrupt", (report, err)
     latency = report["caught"] - sent
     assert 0.0 <= latency < 0.5, latency

@@ -23,6 +23,15 @@ fn undamped_paper(duration: f64) -> CaseConfig {
     cfg
 }
 
+/// `cfg` in the modal model with the modes up to `max_frequency` Hz.
+fn modal_of(cfg: &CaseConfig, max_frequency: f64) -> CaseConfig {
+    let mut mc = cfg.clone();
+    mc.solver.linearized = false;
+    mc.solver.modal = true;
+    mc.solver.modal_max_frequency = max_frequency;
+    mc
+}
+
 fn max_diff(a: &[f64], b: &[f64]) -> f64 {
     assert_eq!(a.len(), b.len());
     a.iter()
@@ -43,10 +52,7 @@ fn all_modes_reproduce_the_linearized_mode() {
         w.element_length = 1.0;
     }
     let lin = run_case(&cfg).expect("linearized run");
-    let mut mc = cfg.clone();
-    mc.solver.linearized = false;
-    mc.solver.modal = true;
-    mc.solver.modal_max_frequency = 2000.0;
+    let mc = modal_of(&cfg, 2000.0);
     let modal = run_case(&mc).expect("modal run");
     let free = modal.stats.n_dofs - 3 - fixed_count(&mc);
     assert!(
@@ -80,10 +86,7 @@ fn fixed_count(cfg: &CaseConfig) -> usize {
 fn truncated_modes_keep_the_statistics() {
     let cfg = undamped_paper(0.6);
     let lin = run_case(&cfg).expect("linearized run");
-    let mut mc = cfg.clone();
-    mc.solver.linearized = false;
-    mc.solver.modal = true;
-    mc.solver.modal_max_frequency = 200.0;
+    let mc = modal_of(&cfg, 200.0);
     let modal = run_case(&mc).expect("modal run");
     assert!(modal.stats.modes > 0 && modal.stats.modes < modal.stats.n_dofs / 2);
     let st = |f: &[f64]| {
@@ -132,10 +135,7 @@ fn catenary_with_slack_droppers_follows_the_linearized_mode() {
     }
     cfg.solver.linearized = true;
     let lin = run_case(&cfg).expect("linearized run");
-    let mut mc = cfg.clone();
-    mc.solver.linearized = false;
-    mc.solver.modal = true;
-    mc.solver.modal_max_frequency = 320.0;
+    let mc = modal_of(&cfg, 320.0);
     let modal = run_case(&mc).expect("modal run");
     let f_l = &lin.first.contact_force;
     let peak = f_l.iter().copied().fold(0.0, f64::max);

@@ -21,7 +21,10 @@
 //! the fixed-width sweeps read the two blocks as two contiguous streams, and the general
 //! width uses the column sweeps shared with the LU (`super::sweep_columns`).
 
-use super::{half_bandwidths, prefer_rcm, reverse_cuthill_mckee, sweep_columns, BandStorage};
+use super::{
+    half_bandwidths, inverse_permutation, prefer_rcm, reverse_cuthill_mckee, sweep_columns,
+    BandStorage,
+};
 
 /// Largest half-bandwidth for which the band solver is used.
 const MAX_BW: usize = 64;
@@ -362,21 +365,6 @@ impl BandLdl {
             None => b.copy_from_slice(&z[bw..bw + n]),
         }
     }
-}
-
-/// `inv[order[new]] = new`, or `None` if `order` is not a permutation of `0..n`.
-pub(crate) fn inverse_permutation(order: &[usize], n: usize) -> Option<Vec<usize>> {
-    if order.len() != n {
-        return None;
-    }
-    let mut inv = vec![usize::MAX; n];
-    for (new, &old) in order.iter().enumerate() {
-        if old >= n || inv[old] != usize::MAX {
-            return None;
-        }
-        inv[old] = new;
-    }
-    Some(inv)
 }
 
 /// Half-bandwidth of a CSR pattern under an ordering (`iperm[old] = new`): the larger of

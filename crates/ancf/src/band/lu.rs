@@ -104,7 +104,8 @@
 //! in [`BandedLu::analyze`].
 
 use super::{
-    axpy_sub, half_bandwidths, prefer_rcm, reverse_cuthill_mckee, sweep_columns, zeros, BandStorage,
+    axpy_sub, half_bandwidths, inverse_permutation, prefer_rcm, reverse_cuthill_mckee,
+    sweep_columns, zeros, BandStorage,
 };
 use crate::sparse::SparsityPattern;
 
@@ -457,10 +458,11 @@ impl BandedLu {
             (natural, core_id)
         };
         let mut by_candidate = false;
-        if let Some(c) = candidate.filter(|c| super::ldl::inverse_permutation(c, n).is_some()) {
+        if let Some(c) = candidate.filter(|c| inverse_permutation(c, n).is_some()) {
             let mut c_pos = vec![usize::MAX; n];
             let mut next = 0usize;
             for &v in c {
+                // A core vertex (the border is the dense ones, as above).
                 if ptr[v + 1] - ptr[v] <= threshold {
                     c_pos[v] = next;
                     next += 1;

@@ -309,6 +309,21 @@ pub(crate) fn prefer_rcm(natural: (usize, usize), rcm: (usize, usize)) -> bool {
     rcm.0 + rcm.1 < natural.0 + natural.1
 }
 
+/// `inv[order[new]] = new`, or `None` if `order` is not a permutation of `0..n`.
+pub(crate) fn inverse_permutation(order: &[usize], n: usize) -> Option<Vec<usize>> {
+    if order.len() != n {
+        return None;
+    }
+    let mut inv = vec![usize::MAX; n];
+    for (new, &old) in order.iter().enumerate() {
+        if old >= n || inv[old] != usize::MAX {
+            return None;
+        }
+        inv[old] = new;
+    }
+    Some(inv)
+}
+
 /// Breadth-first search from `root` over the graph `(ptr, adj)`; the visited vertices are
 /// left in `buf` in level order. Returns the number of levels and the start of the last
 /// level in `buf`. `mark[v] == stamp` flags visited vertices.
